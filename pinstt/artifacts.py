@@ -1,0 +1,126 @@
+"""Versioned, atomically written artifacts: provenance metadata, hashes, format checks.
+
+Every artifact embeds a ``meta`` dict (kind, format version, pinstt version, sha256 of every
+input, seed, creation time). A stage refuses an input whose kind or format version it does not
+know. Writes go to a temporary file in the destination folder and are renamed into place, so
+an interrupted stage never leaves a half artifact.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+from pinstt import __version__
+from pinstt.errors import ArtifactError
+
+#: Format version of each artifact kind. Bump one when its layout changes; stages refuse others.
+FORMAT_VERSIONS: dict[str, int] = {
+    "collocation": 1,
+    "tube": 1,
+    "certificate": 1,
+    "onnx": 1,
+    "simulation": 1,
+    "log": 1,
+}
+
+
+def sha256_bytes(data: bytes) -> str:
+    """Hex sha256 of ``data``."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: str | os.PathLike[str]) -> str:
+    """Hex sha256 of a file's bytes (streamed)."""
+    digest = hashlib.sha256()
+    try:
+        with open(path, "rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+    except OSError as exc:
+        raise ArtifactError(f"{path}: cannot read input ({exc.strerror})") from None
+    return digest.hexdigest()
+
+
+def make_meta(kind: str, inputs: Mapping[str, str | os.PathLike[str]], *, seed: int | None = None,
+              **extra: Any) -> dict[str, Any]:
+    """Provenance record for a new artifact of ``kind`` made from the files ``inputs``."""
+    if kind not in FORMAT_VERSIONS:
+        raise ValueError(f"unknown artifact kind {kind!r}")
+    return {
+        "kind": kind,
+        "format_version": FORMAT_VERSIONS[kind],
+        "pinstt_version": __version__,
+        "inputs": {name: {"path": str(path), "sha256": sha256_file(path)}
+                   for name, path in inputs.items()},
+        "seed": seed,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        **extra,
+    }
+
+
+def check_meta(meta: Any, kind: str, path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Return ``meta`` if it describes an artifact of ``kind`` in a known format, else refuse."""
+    if not isinstance(meta, dict) or "format_version" not in meta:
+        raise ArtifactError(f"{path}: not a pinstt artifact (no provenance metadata); "
+                            f"rebuild it with the pinstt stage that makes {kind} artifacts")
+    if meta.get("kind") != kind:
+        raise ArtifactError(f"{path}: is a {meta.get('kind')!r} artifact, expected {kind!r}")
+    expected = FORMAT_VERSIONS[kind]
+    if meta["format_version"] != expected:
+        raise ArtifactError(
+            f"{path}: {kind} format version {meta['format_version']} is not supported "
+            f"(this pinstt {__version__} reads version {expected}); rebuild it with this pinstt")
+    return meta
+
+
+def input_hash(meta: Mapping[str, Any], name: str) -> str | None:
+    """The recorded sha256 of input ``name`` in ``meta`` (None if absent)."""
+    entry = meta.get("inputs", {}).get(name)
+    return entry["sha256"] if entry else None
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
+
+    On any exception (KeyboardInterrupt included) the temporary file is removed and
+    ``path`` is left untouched.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+def write_json(path: str | os.PathLike[str], obj: Any) -> None:
+    """Atomically write ``obj`` as indented JSON."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(obj, indent=2, sort_keys=False) + "\n")
+
+
+def read_json(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
+    """Read a JSON artifact of ``kind`` and check its embedded ``meta``."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ArtifactError(f"{path}: no such artifact") from None
+    except json.JSONDecodeError as exc:
+        raise ArtifactError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+    check_meta(data.get("meta") if isinstance(data, dict) else None, kind, path)
+    return data

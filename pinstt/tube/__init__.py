@@ -1,0 +1,1 @@
+"""Tube synthesis: network, collocation, tube robustness, training, verification, export."""
