@@ -1,0 +1,1 @@
+"""Controller: bounded transformations Psi, the two-stage law, feasibility conditions."""

@@ -1,0 +1,1 @@
+"""Online half: closed-loop simulation, MCAP logs, plots."""

@@ -1,0 +1,1 @@
+"""Plants: the Plant protocol, double integrator, multi-agent (and the arm in franka.py)."""
