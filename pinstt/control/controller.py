@@ -1,0 +1,218 @@
+"""The paper's two-stage, input-bounded, approximation-free controller (Sec. 4).
+
+Stage I (``eqn:bdvelcon_ball``): ``v_r = -(x - c)/||x - c|| * Psi(e_x) * vbar`` with
+``e_x = ||x - c|| / r``; ``v_r = 0`` where ``x == c``.
+Stage II (``eqn:rhov``, ``eqn:fun2``, ``eqn:bdcontrol``): funnel
+``gamma_v(t) = (p_v - q_v) exp(-mu_v t) + q_v`` per axis, ``e_v = v - v_r``,
+``eps_v = e_v / gamma_v``, ``tau = -diag(Psi(eps_v)) taubar``.
+
+The controller reads only the tube values, the limits and the measured state: no dynamics.
+Since |Psi| <= 1, ``|tau_i| <= taubar_i`` holds by construction. All array code is
+vectorised over R rollouts; :meth:`TwoStageController.single` is a pure-float fast path for
+one rollout (per-step timing on a robot).
+
+For K agents (``groups = K``) the signal is K equal blocks (one per agent), and Stage I runs on
+each agent's block with that agent's slice of the tube centre.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pinstt.control import params
+from pinstt.control.psi import Psi, make_psi
+from pinstt.errors import ConfigError
+from pinstt.systems.base import ControlOutput, Measurement, TubeSample
+
+#: How K agents read a single (joint) tube radius r: ``shared`` gives every agent radius r
+#: (the paper's per-agent reading); ``joint_inner`` gives r / sqrt(K), so that every agent inside
+#: its ball puts the whole signal inside the joint ball B(c, r) of the verified tube.
+AGENT_RADIUS_MODES = ("shared", "joint_inner")
+
+
+@dataclass(frozen=True)
+class Funnel:
+    """Exponential funnel gamma_v(t) = (p_v - q_v) exp(-mu_v t) + q_v, per axis (p,)."""
+
+    p_v: np.ndarray
+    q_v: np.ndarray
+    mu_v: np.ndarray
+
+    def __post_init__(self) -> None:
+        """Check 0 < q_v < p_v and mu_v >= 0 (the paper's conditions below eqn:fun2)."""
+        if not (np.all(self.q_v > 0) and np.all(self.q_v < self.p_v)):
+            raise ConfigError(f"controller.q_v: need 0 < q_v < p_v per axis, got "
+                              f"q_v={self.q_v.tolist()}, p_v={self.p_v.tolist()}")
+        if np.any(self.mu_v < 0):
+            raise ConfigError(f"controller.mu_v: must be >= 0, got {self.mu_v.tolist()}")
+
+    @property
+    def dim(self) -> int:
+        """Number of axes p."""
+        return int(self.p_v.shape[0])
+
+    def width(self, t: float | np.ndarray) -> np.ndarray:
+        """gamma_v at t: (p,) for a scalar t, (N, p) for t of shape (N,)."""
+        t_arr = np.asarray(t, dtype=float)
+        return (self.p_v - self.q_v) * np.exp(-self.mu_v * t_arr[..., None]) + self.q_v
+
+    @property
+    def rate_bound(self) -> np.ndarray:
+        """(p,) bound mu_v (p_v - q_v) on |d gamma_v / dt| (the term in eqn:feas2)."""
+        return self.mu_v * (self.p_v - self.q_v)
+
+
+def reference_velocity(x: np.ndarray, c: np.ndarray, r: np.ndarray | float, vbar: float,
+                       psi: Psi, groups: int = 1) -> np.ndarray:
+    """Stage I reference velocity (R, m) for positions x (R, m), centre c (m,).
+
+    r is a scalar, or (groups,) one radius per agent; with groups = K the m axes split into K
+    blocks of m/K and each block is steered towards its own slice of c with magnitude
+    Psi(e_x) vbar (0 where the block sits exactly on its centre).
+    """
+    rollouts, m = x.shape
+    d = (x - c).reshape(rollouts, groups, m // groups)
+    dist = np.sqrt(np.einsum("rkj,rkj->rk", d, d))
+    gain = psi(dist / r) * vbar
+    scale = np.divide(gain, dist, out=np.zeros_like(dist), where=dist > 0)
+    return (-d * scale[..., None]).reshape(rollouts, m)
+
+
+def funnel_input(e_v: np.ndarray, gamma: np.ndarray, taubar: np.ndarray, psi: Psi) -> np.ndarray:
+    """Stage II input -Psi(e_v / gamma) * taubar, (R, p) from e_v (R, p), gamma and taubar (p,)."""
+    return -psi(e_v / gamma) * taubar
+
+
+class TwoStageController:
+    """The paper's controller for plants whose input acts on the signal's axes (m = p).
+
+    Parameters
+    ----------
+    psi: the bounded transformation used in both stages.
+    vbar: Stage I speed bound (scalar, ``eqn:bdvelcon_ball``).
+    taubar: (p,) input bound.
+    funnel: the Stage II funnel (p axes).
+    groups: K agents whose positions are the K equal blocks of the signal (1 for one robot).
+    agent_radius: how K agents read a scalar tube radius, one of AGENT_RADIUS_MODES.
+    """
+
+    def __init__(self, psi: Psi, vbar: float, taubar: np.ndarray, funnel: Funnel, *,
+                 groups: int = 1, agent_radius: str = "shared") -> None:
+        """Store the limits; build the single-rollout fast path."""
+        taubar = np.asarray(taubar, dtype=float).reshape(-1)
+        if taubar.shape[0] != funnel.dim:
+            raise ConfigError(f"controller: input limit has {taubar.shape[0]} axes but the "
+                              f"funnel (p_v, q_v, mu_v) has {funnel.dim}")
+        if groups < 1 or funnel.dim % groups:
+            raise ConfigError(f"system.agents: {groups} agents do not split {funnel.dim} axes")
+        if agent_radius not in AGENT_RADIUS_MODES:
+            raise ConfigError(f"controller.agent_radius: must be one of {AGENT_RADIUS_MODES}, "
+                              f"got {agent_radius!r}")
+        if not vbar > 0:
+            raise ConfigError(f"system.velocity_limit: must be > 0, got {vbar!r}")
+        self.psi = psi
+        self.vbar = float(vbar)
+        self.taubar = taubar
+        self.funnel = funnel
+        self.groups = int(groups)
+        self.agent_radius = agent_radius
+        self.single: Callable[[float, Sequence[float], Sequence[float], Sequence[float],
+                               float], list[float]] = self._build_single()
+
+    def agent_radii(self, r: np.ndarray | float) -> np.ndarray | float:
+        """The radius each agent's Stage I uses: r itself, or r / sqrt(K) in joint_inner mode."""
+        if self.groups > 1 and np.ndim(r) == 0 and self.agent_radius == "joint_inner":
+            return r / math.sqrt(self.groups)
+        return r
+
+    def __call__(self, tube: TubeSample, meas: Measurement) -> ControlOutput:
+        """Input for all R rollouts: x, v (R, m) -> u (R, m), with v_r, e_v and gamma_v(t)."""
+        v_ref = reference_velocity(meas.x, tube.c, self.agent_radii(tube.r), self.vbar,
+                                   self.psi, self.groups)
+        gamma = self.funnel.width(tube.t)
+        e_v = meas.v - v_ref
+        return ControlOutput(funnel_input(e_v, gamma, self.taubar, self.psi), v_ref, e_v, gamma)
+
+    def _build_single(self) -> Callable[[float, Sequence[float], Sequence[float],
+                                         Sequence[float], float], list[float]]:
+        """A closure over plain floats computing tau for one rollout (no numpy per call)."""
+        psi = self.psi.scalar
+        vbar = self.vbar
+        taubar = [float(a) for a in self.taubar]
+        spread = [float(a) for a in self.funnel.p_v - self.funnel.q_v]
+        floor = [float(a) for a in self.funnel.q_v]
+        mus = [float(a) for a in self.funnel.mu_v]
+        one_mu = all(mu == mus[0] for mu in mus)
+        mu0 = mus[0]
+        groups = self.groups
+        block = self.funnel.dim // groups
+        joint_inner = groups > 1 and self.agent_radius == "joint_inner"
+        inv_sqrt_k = 1.0 / math.sqrt(groups)
+        exp = math.exp
+        sqrt = math.sqrt
+        axes = range(len(taubar))
+
+        def single(t: float, x: Sequence[float], v: Sequence[float], c: Sequence[float],
+                   r: float) -> list[float]:
+            """tau (list of p floats) at time t for position x, velocity v, centre c, radius r."""
+            d = [xi - ci for xi, ci in zip(x, c)]
+            if groups == 1:
+                dist = sqrt(sum([di * di for di in d]))
+                s = -psi(dist / r) * vbar / dist if dist > 0.0 else 0.0
+                vr = [s * di for di in d]
+            else:
+                rk = r * inv_sqrt_k if joint_inner else r
+                vr = []
+                for k in range(groups):
+                    dk = d[k * block:(k + 1) * block]
+                    dist = sqrt(sum([di * di for di in dk]))
+                    s = -psi(dist / rk) * vbar / dist if dist > 0.0 else 0.0
+                    vr.extend([s * di for di in dk])
+            if one_mu:
+                decay = exp(-mu0 * t)
+                return [-psi((v[i] - vr[i]) / (spread[i] * decay + floor[i])) * taubar[i]
+                        for i in axes]
+            return [-psi((v[i] - vr[i]) / (spread[i] * exp(-mus[i] * t) + floor[i])) * taubar[i]
+                    for i in axes]
+
+        return single
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able settings for logs and summaries."""
+        return {"psi": self.psi.to_config(), "v_bar": self.vbar, "tau_bar": self.taubar.tolist(),
+                "p_v": self.funnel.p_v.tolist(), "q_v": self.funnel.q_v.tolist(),
+                "mu_v": self.funnel.mu_v.tolist(), "groups": self.groups,
+                "agent_radius": self.agent_radius}
+
+
+#: keys a ``controller:`` config section may hold (a_r_bar is read by the feasibility check).
+CONTROLLER_KEYS = {"psi", "p_v", "q_v", "mu_v", "a_r_bar", "v_bar", "agent_radius"}
+
+
+def funnel_from_config(cfg: Mapping[str, Any], dim: int) -> Funnel:
+    """Funnel from ``controller.{p_v, q_v, mu_v}`` (scalars or per-axis lists of length dim)."""
+    return Funnel(params.vector(cfg, "p_v", dim, "controller", positive=True),
+                  params.vector(cfg, "q_v", dim, "controller", positive=True),
+                  params.vector(cfg, "mu_v", dim, "controller", nonnegative=True))
+
+
+def controller_from_config(cfg: Mapping[str, Any], *, velocity_limit: np.ndarray,
+                           input_limit: np.ndarray, groups: int = 1) -> TwoStageController:
+    """TwoStageController from a ``controller:`` dict and the plant's (p,) limits.
+
+    Stage I uses ``v_bar`` if given, else the smallest per-axis velocity limit (so that
+    ||v_r|| <= vbar respects every axis).
+    """
+    params.check_keys(cfg, CONTROLLER_KEYS, "controller")
+    input_limit = np.asarray(input_limit, dtype=float)
+    velocity_limit = np.asarray(velocity_limit, dtype=float)
+    funnel = funnel_from_config(cfg, input_limit.shape[0])
+    vbar = params.number(cfg, "v_bar", "controller", default=float(np.min(velocity_limit)),
+                         positive=True)
+    return TwoStageController(make_psi(cfg.get("psi")), vbar, input_limit, funnel, groups=groups,
+                              agent_radius=cfg.get("agent_radius", "shared"))
