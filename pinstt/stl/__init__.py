@@ -1,0 +1,7 @@
+"""The STL language: grammar -> IR, printer, static checks, semantics."""
+
+from pinstt.stl.ir import Spec
+from pinstt.stl.parser import parse, parse_file
+from pinstt.stl.printer import format_formula, format_spec
+
+__all__ = ["Spec", "parse", "parse_file", "format_spec", "format_formula"]
