@@ -1,0 +1,133 @@
+"""n-D double integrator ``x' = v + d1, v' = u + d2`` (paper Eq. omni / drone), R rollouts.
+
+Integrated exactly under a zero-order hold of u, d1 and d2 over each step dt:
+``x+ = x + (v + d1) dt + (u + d2) dt^2 / 2``, ``v+ = v + (u + d2) dt``. The velocity limit is
+declared for the controller (Stage I) and for reports; the plant itself does not clip.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from pinstt.control import params
+from pinstt.control.controller import TwoStageController, controller_from_config
+from pinstt.errors import ConfigError
+from pinstt.systems.base import Measurement, TubeSample
+from pinstt.systems.disturbance import Disturbance, disturbance_from_config
+
+SYSTEM_KEYS = {"model", "dim", "velocity_limit", "acceleration_limit", "initial_state",
+               "initial_velocity"}
+
+
+class DoubleIntegrator:
+    """Point mass in n-D with bounded acceleration input (implements the Plant protocol).
+
+    Parameters
+    ----------
+    dim: n, the signal and input dimension.
+    velocity_limit, acceleration_limit: (n,) bounds (vbar per axis, taubar).
+    initial_state, initial_velocity: (n,) start, copied to every rollout.
+    disturbance: the disturbance model (default none).
+    """
+
+    groups = 1
+
+    def __init__(self, dim: int, velocity_limit: np.ndarray, acceleration_limit: np.ndarray,
+                 initial_state: np.ndarray, initial_velocity: np.ndarray | None = None,
+                 disturbance: Disturbance | None = None) -> None:
+        """Store the limits and start; call :meth:`reset` before stepping."""
+        self.signal_dim = self.input_dim = int(dim)
+        self._vlim = np.asarray(velocity_limit, dtype=float).reshape(dim)
+        self._ulim = np.asarray(acceleration_limit, dtype=float).reshape(dim)
+        self.x0 = np.asarray(initial_state, dtype=float).reshape(dim)
+        self.v0 = (np.zeros(dim) if initial_velocity is None
+                   else np.asarray(initial_velocity, dtype=float).reshape(dim))
+        self.disturbance = disturbance if disturbance is not None else Disturbance(dim)
+        self.reset(1)
+
+    @property
+    def input_limit(self) -> np.ndarray:
+        """(n,) acceleration bound taubar."""
+        return self._ulim
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """(n,) velocity bound per axis."""
+        return self._vlim
+
+    def reset(self, rollouts: int) -> None:
+        """R copies at (x0, v0); fresh disturbance realisations."""
+        if rollouts < 1:
+            raise ConfigError(f"rollouts: must be >= 1, got {rollouts}")
+        self.rollouts = int(rollouts)
+        self.x = np.tile(self.x0, (rollouts, 1))
+        self.v = np.tile(self.v0, (rollouts, 1))
+        self.disturbance.reset(rollouts)
+
+    def measure(self) -> Measurement:
+        """Position and velocity (R, n) (the arrays are replaced, never mutated, by step)."""
+        return Measurement(self.x, self.v)
+
+    def step(self, u: np.ndarray, dt: float, t: float, tube: TubeSample | None = None) -> None:
+        """Exact zero-order-hold step of all rollouts under u (R, n)."""
+        d1, d2 = self.disturbance.sample(t, self.x, None if tube is None else tube.c)
+        acc = u + d2
+        self.x = self.x + (self.v + d1) * dt + (0.5 * dt * dt) * acc
+        self.v = self.v + acc * dt
+
+    def make_controller(self, controller_cfg: Mapping[str, Any]) -> TwoStageController:
+        """The paper's two-stage controller with this plant's limits."""
+        return controller_from_config(controller_cfg, velocity_limit=self._vlim,
+                                      input_limit=self._ulim, groups=self.groups)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able model, dims, limits, start and disturbance."""
+        return {"model": "double_integrator", "dim": self.signal_dim, "agents": self.groups,
+                "velocity_limit": self._vlim.tolist(), "acceleration_limit": self._ulim.tolist(),
+                "initial_state": self.x0.tolist(), "initial_velocity": self.v0.tolist(),
+                "disturbance": self.disturbance.describe()}
+
+
+def _flat_vector(cfg: Mapping[str, Any], key: str, dim: int, default: Any = None) -> np.ndarray:
+    """``system.<key>`` as (dim,): a scalar, a flat list, or nested per-agent lists flattened."""
+    value = cfg.get(key, default)
+    if value is None:
+        raise ConfigError(f"system.{key}: missing")
+    if isinstance(value, (list, tuple)):
+        try:
+            value = np.asarray(value, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise ConfigError(f"system.{key}: expected numbers (nested lists of equal length), "
+                              f"got {value!r}") from None
+    return params.vector({key: value}, key, dim, "system")
+
+
+def read_limits_and_start(cfg: Mapping[str, Any], dim: int) -> dict[str, np.ndarray]:
+    """velocity_limit, acceleration_limit, initial_state, initial_velocity (dim,) from ``system:``."""
+    return {
+        "velocity_limit": params.vector(cfg, "velocity_limit", dim, "system", positive=True),
+        "acceleration_limit": params.vector(cfg, "acceleration_limit", dim, "system",
+                                            positive=True),
+        "initial_state": _flat_vector(cfg, "initial_state", dim),
+        "initial_velocity": _flat_vector(cfg, "initial_velocity", dim, default=0.0),
+    }
+
+
+def _positive_int(cfg: Mapping[str, Any], key: str) -> int:
+    """A positive integer ``system.<key>``."""
+    value = cfg.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(f"system.{key}: expected a positive integer, got {value!r}")
+    return value
+
+
+def from_config(system_cfg: Mapping[str, Any],
+                scenario_cfg: Mapping[str, Any] | None = None) -> DoubleIntegrator:
+    """A double integrator from ``system:`` and one ``scenarios.<name>:`` dict."""
+    params.check_keys(system_cfg, SYSTEM_KEYS, "system")
+    dim = _positive_int(system_cfg, "dim")
+    limits = read_limits_and_start(system_cfg, dim)
+    return DoubleIntegrator(dim, disturbance=disturbance_from_config(scenario_cfg, dim), **limits)
