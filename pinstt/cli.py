@@ -1,0 +1,79 @@
+"""The `pinstt` command: one sub-command per stage; errors become messages and exit codes.
+
+Exit codes: 0 success, 1 internal error, 2 bad input (spec, config, artifact, trajectory),
+3 infeasible task, 4 certificate failed, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from pinstt import __version__
+from pinstt.errors import PinsttError
+
+#: sub-command -> module in pinstt.commands (imported only when that command runs).
+COMMANDS = {
+    "check": "check",
+    "robustness": "robustness",
+    "sample": "sample",
+    "train": "train",
+    "verify": "verify",
+    "export": "export",
+    "simulate": "simulate",
+    "plot": "plot",
+    "inspect": "inspect",
+}
+
+_HELP = {
+    "check": "parse and check .stl files; print a summary",
+    "robustness": "robustness of a sampled trajectory (CSV or NPZ) against a spec",
+    "sample": "collocation points for a case -> collocation.npz",
+    "train": "train the physics-informed tube network -> tube.pt",
+    "verify": "prove the tube over continuous time -> certificate.json",
+    "export": "write verified.onnx for a certified tube",
+    "simulate": "closed loop through verified.onnx -> sim/<scenario>.mcap + .json",
+    "plot": "figures (PNG) from a simulation MCAP log",
+    "inspect": "print an artifact's metadata and its chain back to the spec",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser, with each sub-command's arguments loaded lazily on demand."""
+    parser = argparse.ArgumentParser(prog="pinstt", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"pinstt {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        sub.add_parser(name, help=_HELP[name], add_help=False)
+    return parser
+
+
+def _command_parser(name: str):  # noqa: ANN202 - returns (parser, module)
+    module = importlib.import_module(f"pinstt.commands.{COMMANDS[name]}")
+    parser = argparse.ArgumentParser(prog=f"pinstt {name}", description=_HELP[name])
+    module.add_arguments(parser)
+    return parser, module
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the `pinstt` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in COMMANDS:
+        build_parser().parse_args(argv or ["--help"])
+        return 2
+    try:
+        parser, module = _command_parser(argv[0])
+        args = parser.parse_args(argv[1:])
+        return int(module.run(args) or 0)
+    except PinsttError as exc:
+        print(f"pinstt {argv[0]}: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"pinstt {argv[0]}: interrupted; no artifact was written", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

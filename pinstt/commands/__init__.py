@@ -1,0 +1,1 @@
+"""One module per `pinstt` sub-command; each defines ``HELP``, ``add_arguments`` and ``run``."""

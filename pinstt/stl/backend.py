@@ -1,0 +1,165 @@
+"""Array backends for the semantics: the same formulas run on numpy (trajectories,
+certificates) and torch (differentiable training). Time is always the last axis.
+
+Windowed min/max cost O(N) per operator in numpy (``scipy.ndimage`` van Herk/Gil-Werman
+filters) and are ``max_pool1d`` (differentiable) in torch.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+
+INF = math.inf
+
+
+class NumpyOps:
+    """numpy implementation of the backend operations."""
+
+    name = "numpy"
+
+    @staticmethod
+    def asarray(value: Any, like: Any = None) -> np.ndarray:
+        return np.asarray(value, dtype=np.float64 if like is None else like.dtype)
+
+    maximum = staticmethod(np.maximum)
+    minimum = staticmethod(np.minimum)
+    abs = staticmethod(np.abs)
+    sqrt = staticmethod(np.sqrt)
+    arctan2 = staticmethod(np.arctan2)
+
+    @staticmethod
+    def norm(x: np.ndarray) -> np.ndarray:
+        """2-norm over the last axis."""
+        return np.sqrt(np.sum(x * x, axis=-1))
+
+    @staticmethod
+    def relu(x: np.ndarray) -> np.ndarray:
+        return np.maximum(x, 0.0)
+
+    @staticmethod
+    def full_like(x: np.ndarray, value: float) -> np.ndarray:
+        return np.full_like(x, value)
+
+    @staticmethod
+    def reduce_min(xs: list[np.ndarray]) -> np.ndarray:
+        return np.minimum.reduce(np.broadcast_arrays(*xs))
+
+    @staticmethod
+    def reduce_max(xs: list[np.ndarray]) -> np.ndarray:
+        return np.maximum.reduce(np.broadcast_arrays(*xs))
+
+    @staticmethod
+    def shift(x: np.ndarray, s: int, fill: float) -> np.ndarray:
+        """``out[..., k] = x[..., k + s]``, ``fill`` past the end."""
+        if s == 0:
+            return x
+        out = np.full_like(x, fill)
+        if s < x.shape[-1]:
+            out[..., : x.shape[-1] - s] = x[..., s:]
+        return out
+
+    @staticmethod
+    def window_max(x: np.ndarray, a: int, b: int) -> np.ndarray:
+        """``out[..., k] = max x[..., k+a .. k+b]`` (samples past the end ignored)."""
+        return NumpyOps._window(x, a, b, ndimage.maximum_filter1d, -INF)
+
+    @staticmethod
+    def window_min(x: np.ndarray, a: int, b: int) -> np.ndarray:
+        """``out[..., k] = min x[..., k+a .. k+b]``."""
+        return NumpyOps._window(x, a, b, ndimage.minimum_filter1d, INF)
+
+    @staticmethod
+    def _window(x: np.ndarray, a: int, b: int, filt: Any, fill: float) -> np.ndarray:
+        width = b - a + 1
+        if width == 1:
+            return NumpyOps.shift(x, a, fill)
+        # size=width with origin=-(width//2) makes the filter look forward: out[k] over [k, k+width-1]
+        y = filt(x, size=width, axis=-1, mode="constant", cval=fill, origin=-(width // 2))
+        return NumpyOps.shift(y, a, fill)
+
+
+class TorchOps:
+    """torch implementation (differentiable, any dtype/device)."""
+
+    name = "torch"
+
+    def __init__(self) -> None:
+        import torch
+        from torch.nn import functional
+
+        self.torch, self.F = torch, functional
+
+    def asarray(self, value: Any, like: Any = None) -> Any:
+        t = self.torch
+        if like is None:
+            return t.as_tensor(value, dtype=t.float64)
+        return t.as_tensor(value, dtype=like.dtype, device=like.device)
+
+    def maximum(self, a: Any, b: Any) -> Any:
+        return self.torch.maximum(*self._tensors(a, b))
+
+    def minimum(self, a: Any, b: Any) -> Any:
+        return self.torch.minimum(*self._tensors(a, b))
+
+    def _tensors(self, a: Any, b: Any) -> tuple[Any, Any]:
+        t = self.torch
+        if not isinstance(a, t.Tensor):
+            a = t.as_tensor(a, dtype=b.dtype, device=b.device)
+        if not isinstance(b, t.Tensor):
+            b = t.as_tensor(b, dtype=a.dtype, device=a.device)
+        return a, b
+
+    def abs(self, x: Any) -> Any:
+        return self.torch.abs(x)
+
+    def sqrt(self, x: Any) -> Any:
+        return self.torch.sqrt(x)
+
+    def arctan2(self, y: Any, x: Any) -> Any:
+        return self.torch.atan2(y, x)
+
+    def norm(self, x: Any) -> Any:
+        # sqrt(sum + tiny) keeps the gradient finite at 0 for training; the bias (1e-12 m) is
+        # far below every tolerance.
+        return self.torch.sqrt(self.torch.sum(x * x, dim=-1) + 1e-24)
+
+    def relu(self, x: Any) -> Any:
+        return self.torch.clamp(x, min=0.0)
+
+    def full_like(self, x: Any, value: float) -> Any:
+        return self.torch.full_like(x, value)
+
+    def reduce_min(self, xs: list[Any]) -> Any:
+        xs = self.torch.broadcast_tensors(*xs)
+        return self.torch.stack(xs).amin(dim=0)
+
+    def reduce_max(self, xs: list[Any]) -> Any:
+        xs = self.torch.broadcast_tensors(*xs)
+        return self.torch.stack(xs).amax(dim=0)
+
+    def shift(self, x: Any, s: int, fill: float) -> Any:
+        if s == 0:
+            return x
+        n = x.shape[-1]
+        pad = self.torch.full((*x.shape[:-1], min(s, n)), fill, dtype=x.dtype, device=x.device)
+        return self.torch.cat([x[..., s:], pad], dim=-1) if s < n else pad.expand_as(x).clone()
+
+    def window_max(self, x: Any, a: int, b: int) -> Any:
+        width = b - a + 1
+        if width == 1:
+            return self.shift(x, a, -INF)
+        shape = x.shape
+        flat = x.reshape(-1, 1, shape[-1])
+        padded = self.F.pad(flat, (0, width - 1), value=-INF)
+        y = self.F.max_pool1d(padded, kernel_size=width, stride=1).reshape(shape)
+        return self.shift(y, a, -INF)
+
+    def window_min(self, x: Any, a: int, b: int) -> Any:
+        return -self.window_max(-x, a, b)
+
+
+NUMPY = NumpyOps()

@@ -1,0 +1,408 @@
+"""Franka FR3 / Panda 7-DOF arm: pinocchio model, gravity-compensated torque plant, scenarios.
+
+The arm is torque controlled as through the FR3's torque interface: the robot adds gravity
+compensation ``g_nom(q)`` computed on its *nominal* model, so the torque that reaches the
+joints is ``tau_cmd + g_nom(q) + J(q)^T f_ext - D qdot``, integrated on the *true* model with
+pinocchio's articulated-body algorithm (ABA). The true model may carry an unmodelled payload.
+The torque command is never clipped: any ``|tau_cmd_i| > taubar_i`` is recorded instead.
+
+Shapes: ``B`` rollouts, ``n = 7`` joints; ``q, qdot, tau: (B, 7)``, end-effector ``x: (B, 3)``.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from pinstt.errors import ConfigError
+
+N_JOINTS = 7
+TAU_BAR = np.array([10.0, 10.0, 10.0, 10.0, 5.0, 5.0, 2.0])
+QDOT_BAR = 2.5
+#: The Panda's "ready" posture (example-robot-data SRDF state "default").
+Q_READY = np.array([0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398])
+#: FR3 joint position limits (Franka's datasheet); tighter than the Panda's on joints 1, 5, 6.
+FR3_Q_LOWER = np.array([-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159])
+FR3_Q_UPPER = np.array([2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159])
+#: Reflected rotor inertia per joint (kg m^2), as in MuJoCo Menagerie's FR3 model.
+DEFAULT_ARMATURE = 0.1
+EE_FRAME = "panda_hand_tcp"
+FLANGE_FRAME = "panda_link8"
+_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+_URDF_REL = Path("share/example-robot-data/robots/panda_description/urdf/panda.urdf")
+
+
+def import_pinocchio() -> ModuleType:
+    """Import pinocchio, or raise ConfigError saying how to install it."""
+    try:
+        import pinocchio
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ConfigError(
+            "the franka case needs the rigid-body dynamics engine pinocchio and the Panda "
+            "model from example-robot-data: pip install 'pinstt[arm]' "
+            "(i.e. pip install pin example-robot-data)") from exc
+    return pinocchio
+
+
+def panda_urdf_path() -> Path:
+    """Path of the Panda URDF shipped by example-robot-data; ConfigError if absent."""
+    candidates: list[Path] = []
+    try:  # older example-robot-data releases ship a Python module
+        import example_robot_data  # type: ignore[import-not-found]
+
+        getter = getattr(example_robot_data, "getModelPath", None)
+        if getter is not None:
+            candidates.append(Path(getter("panda_description/urdf/panda.urdf"))
+                              / "panda_description/urdf/panda.urdf")
+    except Exception:  # noqa: BLE001 - any failure just means "look elsewhere"
+        pass
+    prefixes = [Path(sys.prefix)] + [Path(p) / "cmeel.prefix" for p in sys.path if p]
+    candidates += [p / _URDF_REL for p in prefixes]
+    for path in candidates:
+        if path.is_file():
+            return path
+    raise ConfigError("the Panda URDF of example-robot-data was not found; install it with "
+                      "pip install example-robot-data (the franka case needs it)")
+
+
+def load_panda_model(armature: float | np.ndarray = DEFAULT_ARMATURE) -> Any:
+    """The 7-joint Panda arm as a pinocchio Model (fingers locked closed, hand kept rigid)."""
+    pin = import_pinocchio()
+    full = pin.buildModelFromUrdf(str(panda_urdf_path()))
+    locked = [full.getJointId(name) for name in _FINGERS]
+    model = pin.buildReducedModel(full, locked, pin.neutral(full))
+    if model.nq != N_JOINTS or model.nv != N_JOINTS:
+        raise ConfigError(f"unexpected Panda model: nq={model.nq}, nv={model.nv} (expected 7)")
+    model.armature[:] = np.broadcast_to(np.asarray(armature, dtype=float), (N_JOINTS,))
+    return model
+
+
+def add_payload(model: Any, mass: float, offset: np.ndarray | None = None) -> Any:
+    """Copy of ``model`` with a point mass at ``offset: (3,)`` in the flange frame."""
+    pin = import_pinocchio()
+    out = model.copy()
+    if mass <= 0.0:
+        return out
+    flange = out.frames[out.getFrameId(FLANGE_FRAME)]
+    joint = flange.parentJoint
+    local = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
+    point = flange.placement.act(local)  # flange frame -> parent joint frame
+    out.inertias[joint] = out.inertias[joint] + pin.Inertia(float(mass), point, np.zeros((3, 3)))
+    return out
+
+
+class PandaKinematics:
+    """Forward kinematics and the end-effector position Jacobian on the nominal model."""
+
+    def __init__(self, model: Any | None = None, frame: str = EE_FRAME) -> None:
+        self.pin = import_pinocchio()
+        self.model = load_panda_model() if model is None else model
+        self.data = self.model.createData()
+        self.frame_id = self.model.getFrameId(frame)
+        self.q_lower = np.maximum(self.model.lowerPositionLimit, FR3_Q_LOWER)
+        self.q_upper = np.minimum(self.model.upperPositionLimit, FR3_Q_UPPER)
+
+    def position(self, q: np.ndarray) -> np.ndarray:
+        """End-effector positions ``(B, 3)`` for joint angles ``q: (B, 7)``."""
+        q2 = np.atleast_2d(q)
+        out = np.empty((q2.shape[0], 3))
+        for b, qb in enumerate(q2):
+            self.pin.framesForwardKinematics(self.model, self.data, qb)
+            out[b] = self.data.oMf[self.frame_id].translation
+        return out
+
+    def position_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(x: (B, 3), J: (B, 3, 7))``: positions and world-frame linear Jacobians."""
+        q2 = np.atleast_2d(q)
+        x = np.empty((q2.shape[0], 3))
+        jac = np.empty((q2.shape[0], 3, N_JOINTS))
+        rf = self.pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for b, qb in enumerate(q2):
+            jac[b] = self.pin.computeFrameJacobian(self.model, self.data, qb, self.frame_id, rf)[:3]
+            self.pin.updateFramePlacement(self.model, self.data, self.frame_id)
+            x[b] = self.data.oMf[self.frame_id].translation
+        return x, jac
+
+    def inverse_kinematics(self, x: np.ndarray, q_init: np.ndarray = Q_READY, *,
+                           q_rest: np.ndarray | None = None, margin: float = 0.1,
+                           tol: float = 1e-6, iters: int = 500) -> np.ndarray:
+        """Joint angles (7,) putting the end-effector at ``x: (3,)``, within the joint limits
+        shrunk by ``margin`` rad, staying near ``q_rest`` (default q_init) in the nullspace.
+
+        Raises ConfigError if ``x`` is not reached to ``tol`` metres.
+        """
+        target = np.asarray(x, dtype=float).reshape(3)
+        q = np.asarray(q_init, dtype=float).reshape(N_JOINTS).copy()
+        rest = q.copy() if q_rest is None else np.asarray(q_rest, dtype=float).reshape(N_JOINTS)
+        lo, hi = self.q_lower + margin, self.q_upper - margin
+        err = np.inf
+        for _ in range(iters):
+            xq, jac = self.position_jacobian(q)
+            e = target - xq[0]
+            err = float(np.linalg.norm(e))
+            if err < tol:
+                return q
+            j = jac[0]
+            jpinv = j.T @ np.linalg.inv(j @ j.T + 1e-4 * np.eye(3))
+            null = np.eye(N_JOINTS) - np.linalg.pinv(j) @ j
+            q = np.clip(q + jpinv @ e + 0.1 * null @ (rest - q), lo, hi)
+        raise ConfigError(f"inverse kinematics: end-effector position {target.tolist()} not "
+                          f"reached within the joint limits (residual {err:.3g} m)")
+
+
+@dataclass(frozen=True)
+class FrankaScenario:
+    """What differs between the true robot and the nominal model, and what pushes on it.
+
+    payload_mass: kg at ``payload_offset: (3,)`` (flange frame); the gravity compensation
+    ignores it. force_bound: N, bound on ``||f_ext(t)||`` at the end-effector (smooth, random,
+    a sum of sinusoids with ``force_freqs`` Hz and random phases, seeded by ``seed``).
+    damping: N m s/rad, unmodelled viscous joint friction.
+    """
+
+    name: str = "nominal"
+    payload_mass: float = 0.0
+    payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.05)
+    force_bound: float = 0.0
+    force_freqs: tuple[float, ...] = (0.05, 0.13, 0.31, 0.7)
+    damping: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        """Range checks (ConfigError)."""
+        if self.payload_mass < 0 or self.force_bound < 0 or self.damping < 0:
+            raise ConfigError(f"scenario {self.name!r}: payload_mass, force_bound and damping "
+                              "must be >= 0")
+        if len(self.payload_offset) != 3:
+            raise ConfigError(f"scenario {self.name!r}: payload_offset needs 3 components")
+
+
+SCENARIOS: dict[str, FrankaScenario] = {
+    "nominal": FrankaScenario("nominal"),
+    "payload": FrankaScenario("payload", payload_mass=1.0),
+    "disturbance": FrankaScenario("disturbance", force_bound=5.0),
+}
+
+
+def get_scenario(name: str | FrankaScenario, **overrides: Any) -> FrankaScenario:
+    """A named scenario (``nominal``, ``payload``, ``disturbance``), fields overridden."""
+    if isinstance(name, FrankaScenario):
+        base = name
+    elif name in SCENARIOS:
+        base = SCENARIOS[name]
+    else:
+        raise ConfigError(f"unknown franka scenario {name!r}; expected one of {sorted(SCENARIOS)}")
+    if not overrides:
+        return base
+    fields = {k: getattr(base, k) for k in base.__dataclass_fields__}
+    unknown = set(overrides) - set(fields)
+    if unknown:
+        raise ConfigError(f"unknown franka scenario keys {sorted(unknown)}")
+    fields.update(overrides)
+    return FrankaScenario(**fields)
+
+
+class SmoothForce:
+    """Smooth random force ``f(t): (B, 3)`` with ``||f(t)|| <= bound`` for every t."""
+
+    def __init__(self, bound: float, freqs: tuple[float, ...], batch: int, seed: int) -> None:
+        rng = np.random.default_rng(seed)
+        k = len(freqs)
+        self.bound = float(bound)
+        self.omega = 2.0 * np.pi * np.asarray(freqs, dtype=float)            # (K,)
+        self.phase = rng.uniform(0.0, 2.0 * np.pi, size=(batch, 3, k))       # (B, 3, K)
+        amp = rng.uniform(0.5, 1.0, size=(batch, 3, k))
+        # per axis sum |a_k| = 1/sqrt(3)  =>  ||f|| <= bound
+        self.amp = amp / amp.sum(axis=-1, keepdims=True) / np.sqrt(3.0)
+
+    def __call__(self, t: float) -> np.ndarray:
+        """Force ``(B, 3)`` in newtons at time t."""
+        if self.bound == 0.0:
+            return np.zeros(self.phase.shape[:2])
+        return self.bound * np.sum(self.amp * np.sin(self.omega * t + self.phase), axis=-1)
+
+
+@dataclass
+class ViolationLog:
+    """Running record of limit violations (no clipping happens; this only watches)."""
+
+    max_tau_ratio: float = 0.0
+    tau_violations: int = 0
+    max_qdot: float = 0.0
+    qdot_violations: int = 0
+    q_violations: int = 0
+    steps: int = 0
+    per_joint_tau_ratio: np.ndarray = field(default_factory=lambda: np.zeros(N_JOINTS))
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-friendly summary."""
+        return {"max_tau_ratio": self.max_tau_ratio, "tau_violations": self.tau_violations,
+                "max_qdot": self.max_qdot, "qdot_violations": self.qdot_violations,
+                "q_violations": self.q_violations, "steps": self.steps,
+                "per_joint_tau_ratio": self.per_joint_tau_ratio.tolist()}
+
+
+class FrankaArm:
+    """Torque-controlled 7-DOF arm (Plant protocol): x = end-effector position, u = torque.
+
+    Parameters
+    ----------
+    scenario: a :class:`FrankaScenario` or its name (``nominal``, ``payload``, ``disturbance``).
+    q0: (7,) initial joint angles; default: IK of ``x0`` if given, else :data:`Q_READY`.
+    x0: (3,) initial end-effector position (solved by IK from the ready posture).
+    substeps: integration substeps per control step ``dt``.
+    integrator: ``"euler"`` (semi-implicit) or ``"rk4"``; gravity compensation is re-evaluated
+        at every substep (the robot side runs faster than the controller).
+    armature: reflected rotor inertia per joint (kg m^2), in both the true and nominal model.
+    """
+
+    signal_dim = 3
+    input_dim = N_JOINTS
+
+    def __init__(self, scenario: str | FrankaScenario = "nominal", *,
+                 q0: np.ndarray | None = None, x0: np.ndarray | None = None, substeps: int = 10,
+                 integrator: str = "euler",
+                 armature: float | np.ndarray = DEFAULT_ARMATURE) -> None:
+        self.pin = import_pinocchio()
+        self.scenario = get_scenario(scenario)
+        if integrator not in ("euler", "rk4"):
+            raise ConfigError(f"system.integrator: expected 'euler' or 'rk4', got {integrator!r}")
+        if int(substeps) < 1:
+            raise ConfigError(f"system.substeps: must be >= 1, got {substeps!r}")
+        self.integrator, self.substeps = integrator, int(substeps)
+        self.nominal = load_panda_model(armature)
+        self.true = add_payload(self.nominal, self.scenario.payload_mass,
+                                np.asarray(self.scenario.payload_offset))
+        self.kin = PandaKinematics(self.nominal)
+        if q0 is None:
+            q0 = Q_READY if x0 is None else self.kin.inverse_kinematics(np.asarray(x0), Q_READY)
+        self.q0 = np.asarray(q0, dtype=float).reshape(N_JOINTS)
+        self._nom_data = self.nominal.createData()
+        self.rollouts = 0
+        self.reset(1)
+
+    @property
+    def input_limit(self) -> np.ndarray:
+        """(7,) torque bound taubar (N m)."""
+        return TAU_BAR.copy()
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """(7,) joint speed bound (rad/s)."""
+        return np.full(N_JOINTS, QDOT_BAR)
+
+    def reset(self, rollouts: int) -> None:
+        """R copies at rest at ``q0``; fresh disturbance realisations (seeded by the scenario)."""
+        self.rollouts = int(rollouts)
+        self.q = np.tile(self.q0, (self.rollouts, 1))
+        self.dq = np.zeros((self.rollouts, N_JOINTS))
+        self._data = [self.true.createData() for _ in range(self.rollouts)]
+        sc = self.scenario
+        self.force = SmoothForce(sc.force_bound, sc.force_freqs, self.rollouts, sc.seed)
+        self.log = ViolationLog()
+
+    def gravity_compensation(self, q: np.ndarray) -> np.ndarray:
+        """Robot-side g_nom(q): (7,) on the nominal model (no payload) for q: (7,)."""
+        return self.pin.computeGeneralizedGravity(self.nominal, self._nom_data, q).copy()
+
+    def external_torque(self, b: int, q: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """J(q)^T f: (7,) joint torque of force ``f: (3,)`` at the end-effector of rollout b."""
+        if not np.any(f):
+            return np.zeros(N_JOINTS)
+        data = self._data[b]
+        jac = self.pin.computeFrameJacobian(self.true, data, q, self.kin.frame_id,
+                                            self.pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return jac[:3].T @ f
+
+    def acceleration(self, b: int, q: np.ndarray, dq: np.ndarray, tau_cmd: np.ndarray,
+                     f: np.ndarray) -> np.ndarray:
+        """Joint acceleration (7,) of rollout b under command torque (7,) and end force (3,)."""
+        tau = (tau_cmd + self.gravity_compensation(q) + self.external_torque(b, q, f)
+               - self.scenario.damping * dq)
+        return self.pin.aba(self.true, self._data[b], q, dq, tau).copy()
+
+    def step(self, u: np.ndarray, dt: float, t: float, tube: Any | None = None) -> None:
+        """Advance every rollout by dt under torque ``u: (R, 7)`` held constant (not clipped)."""
+        u = np.asarray(u, dtype=float).reshape(self.rollouts, N_JOINTS)
+        self._record(u)
+        h = float(dt) / self.substeps
+        for k in range(self.substeps):
+            tk = t + k * h
+            if self.integrator == "euler":
+                f = self.force(tk)
+                for b in range(self.rollouts):
+                    a = self.acceleration(b, self.q[b], self.dq[b], u[b], f[b])
+                    self.dq[b] += h * a
+                    self.q[b] += h * self.dq[b]
+            else:
+                f0, fm, f1 = self.force(tk), self.force(tk + 0.5 * h), self.force(tk + h)
+                for b in range(self.rollouts):
+                    self.q[b], self.dq[b] = self._rk4(b, self.q[b], self.dq[b], u[b], h,
+                                                      f0[b], fm[b], f1[b])
+        self._record_state()
+
+    def _rk4(self, b: int, q: np.ndarray, dq: np.ndarray, u: np.ndarray, h: float,
+             f0: np.ndarray, fm: np.ndarray, f1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One classical RK4 step of (q, dq) (7,) each."""
+        a1 = self.acceleration(b, q, dq, u, f0)
+        q2, v2 = q + 0.5 * h * dq, dq + 0.5 * h * a1
+        a2 = self.acceleration(b, q2, v2, u, fm)
+        q3, v3 = q + 0.5 * h * v2, dq + 0.5 * h * a2
+        a3 = self.acceleration(b, q3, v3, u, fm)
+        q4, v4 = q + h * v3, dq + h * a3
+        a4 = self.acceleration(b, q4, v4, u, f1)
+        q_new = q + h / 6.0 * (dq + 2 * v2 + 2 * v3 + v4)
+        v_new = dq + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        return q_new, v_new
+
+    def _record(self, u: np.ndarray) -> None:
+        """Note torque-limit violations of the command u (R, 7)."""
+        ratio = np.abs(u) / TAU_BAR
+        log = self.log
+        log.per_joint_tau_ratio = np.maximum(log.per_joint_tau_ratio, ratio.max(axis=0))
+        log.max_tau_ratio = max(log.max_tau_ratio, float(ratio.max()))
+        log.tau_violations += int(np.count_nonzero(ratio > 1.0 + 1e-12))
+        log.steps += 1
+
+    def _record_state(self) -> None:
+        """Note joint speed and position limit violations after a step."""
+        log = self.log
+        speed = np.abs(self.dq)
+        log.max_qdot = max(log.max_qdot, float(speed.max()))
+        log.qdot_violations += int(np.count_nonzero(speed > QDOT_BAR))
+        outside = (self.q < self.kin.q_lower) | (self.q > self.kin.q_upper)
+        log.q_violations += int(np.count_nonzero(outside))
+
+    def measure(self) -> Any:
+        """Measurement: x (R, 3), v = J dq (R, 3); extra q, dq (R, 7), jacobian (R, 3, 7)."""
+        from pinstt.systems.base import Measurement
+
+        x, jac = self.kin.position_jacobian(self.q)
+        v = np.einsum("rij,rj->ri", jac, self.dq)
+        return Measurement(x, v, {"q": self.q.copy(), "dq": self.dq.copy(), "jacobian": jac})
+
+    def make_controller(self, controller_cfg: Any) -> Any:
+        """The task-space tube controller (franka_control) built from a ``controller:`` dict."""
+        from pinstt.systems.franka_control import FrankaTubeController
+
+        return FrankaTubeController.from_config(controller_cfg, self)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able description of the model, limits, scenario and violations so far."""
+        sc = self.scenario
+        return {"system": "franka", "model": "example-robot-data panda (7 arm joints)",
+                "end_effector": EE_FRAME, "signal_dim": 3, "input_dim": N_JOINTS,
+                "input_limit": TAU_BAR.tolist(), "velocity_limit": [QDOT_BAR] * N_JOINTS,
+                "armature": self.nominal.armature.tolist(), "q0": self.q0.tolist(),
+                "integrator": self.integrator, "substeps": self.substeps,
+                "gravity_compensation": "nominal model (payload not included)",
+                "scenario": {"name": sc.name, "payload_mass": sc.payload_mass,
+                             "payload_offset": list(sc.payload_offset),
+                             "force_bound": sc.force_bound, "force_freqs": list(sc.force_freqs),
+                             "damping": sc.damping, "seed": sc.seed},
+                "violations": self.log.as_dict()}
