@@ -28,13 +28,14 @@ from pinstt.systems.base import ControlOutput, Measurement, TubeSample
 
 N_JOINTS = 7
 
-#: Defaults tuned for dt = 0.01 s (100 Hz) with the torque limits of the paper (docs/franka.md).
+#: Defaults tuned for a 1 kHz loop (dt = 0.001 s, the FR3's torque-interface rate) with the
+#: paper's torque limits; see docs/franka.md for why 100 Hz needs much wider funnels.
 DEFAULTS: dict[str, Any] = {
-    "v_bar": 0.5,                   # m/s, Stage I task-space speed bound
-    "speed_fraction": 0.6,          # alpha: |qdot_r,i| <= alpha * 2.5 rad/s
-    "p_v": 1.0,                     # rad/s, funnel start (<= (1 - alpha) 2.5)
-    "q_v": 0.4,                     # rad/s, funnel floor
-    "mu_v": 1.0,                    # 1/s, funnel decay
+    "v_bar": 0.8,                   # m/s, Stage I task-space speed bound
+    "speed_fraction": 0.8,          # alpha: |qdot_r,i| <= alpha * 2.5 rad/s
+    "p_v": 0.3,                     # rad/s, funnel start (<= (1 - alpha) 2.5 keeps |qdot| < 2.5)
+    "q_v": 0.1,                     # rad/s, funnel floor
+    "mu_v": 2.0,                    # 1/s, funnel decay
     "dls_damping": 0.05,            # m, lambda of the damped least-squares inverse
     "nullspace_gain": 1.0,          # 1/s, k_n of the posture term
     "nullspace_speed": 0.2,         # rad/s, clip of k_n (q_rest - q) per joint
@@ -66,7 +67,7 @@ class FrankaTubeController:
     """
 
     def __init__(self, psi: Psi, vbar: float, taubar: np.ndarray, qdot_bar: np.ndarray,
-                 funnel: Funnel, q_rest: np.ndarray, *, speed_fraction: float = 0.6,
+                 funnel: Funnel, q_rest: np.ndarray, *, speed_fraction: float = 0.8,
                  dls_damping: float = 0.05, nullspace_gain: float = 1.0,
                  nullspace_speed: float = 0.2) -> None:
         """Check and store the settings."""
