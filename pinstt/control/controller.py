@@ -157,6 +157,9 @@ class TwoStageController:
         sqrt = math.sqrt
         axes = range(len(taubar))
 
+        if groups == 1 and one_mu and len(taubar) in (2, 3):
+            return _unrolled_single(psi, vbar, taubar, spread, floor, mu0)
+
         def single(t: float, x: Sequence[float], v: Sequence[float], c: Sequence[float],
                    r: float) -> list[float]:
             """tau (list of p floats) at time t for position x, velocity v, centre c, radius r."""
@@ -188,6 +191,48 @@ class TwoStageController:
                 "p_v": self.funnel.p_v.tolist(), "q_v": self.funnel.q_v.tolist(),
                 "mu_v": self.funnel.mu_v.tolist(), "groups": self.groups,
                 "agent_radius": self.agent_radius}
+
+
+def _unrolled_single(psi: Callable[[float], float], vbar: float, taubar: list[float],
+                     spread: list[float], floor: list[float], mu: float
+                     ) -> Callable[[float, Sequence[float], Sequence[float], Sequence[float],
+                                    float], list[float]]:
+    """The single-rollout law written out for 2 or 3 axes and one decay rate (the common case;
+    about half the time of the generic loop)."""
+    exp = math.exp
+    sqrt = math.sqrt
+    a0, a1 = taubar[0], taubar[1]
+    s0, s1 = spread[0], spread[1]
+    f0, f1 = floor[0], floor[1]
+    if len(taubar) == 2:
+        def single2(t: float, x: Sequence[float], v: Sequence[float], c: Sequence[float],
+                    r: float) -> list[float]:
+            """tau for one 2-D rollout (see TwoStageController.single)."""
+            d0 = x[0] - c[0]
+            d1 = x[1] - c[1]
+            dist = sqrt(d0 * d0 + d1 * d1)
+            k = -psi(dist / r) * vbar / dist if dist > 0.0 else 0.0
+            g = exp(-mu * t)
+            return [-psi((v[0] - k * d0) / (s0 * g + f0)) * a0,
+                    -psi((v[1] - k * d1) / (s1 * g + f1)) * a1]
+
+        return single2
+    a2, s2, f2 = taubar[2], spread[2], floor[2]
+
+    def single3(t: float, x: Sequence[float], v: Sequence[float], c: Sequence[float],
+                r: float) -> list[float]:
+        """tau for one 3-D rollout (see TwoStageController.single)."""
+        d0 = x[0] - c[0]
+        d1 = x[1] - c[1]
+        d2 = x[2] - c[2]
+        dist = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        k = -psi(dist / r) * vbar / dist if dist > 0.0 else 0.0
+        g = exp(-mu * t)
+        return [-psi((v[0] - k * d0) / (s0 * g + f0)) * a0,
+                -psi((v[1] - k * d1) / (s1 * g + f1)) * a1,
+                -psi((v[2] - k * d2) / (s2 * g + f2)) * a2]
+
+    return single3
 
 
 #: keys a ``controller:`` config section may hold (a_r_bar is read by the feasibility check).

@@ -1,0 +1,122 @@
+"""Entry point for ``pinstt simulate``: a case config's dicts -> plant, controller, closed loop.
+
+The case config (``specs/<case>.yaml``) has the sections this module reads::
+
+    system: {model: double_integrator, dim: 3, velocity_limit: 2.0, acceleration_limit: 4.0,
+             initial_state: [1, 1, 1], initial_velocity: [0, 0, 0]}
+    controller: {psi: {kind: tanh_cubic, gain: 5}, p_v: 0.4, q_v: 0.002, mu_v: 2.0,
+                 a_r_bar: 2.5}
+    scenarios: {nominal: {disturbance: none},
+                random: {disturbance: random, bound: 0.3, seed: 1},
+                worst_case: {disturbance: worst_case, bound: 0.3}}
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping
+from typing import Any
+
+from pinstt.control import params
+from pinstt.control.feasibility import check_input, check_velocity
+from pinstt.errors import ConfigError
+from pinstt.sim.closed_loop import RobustnessFn, SimulationResult, simulate
+from pinstt.systems.base import Plant
+from pinstt.systems.double_integrator import DoubleIntegrator
+
+#: ``system.model`` -> module providing ``from_config(system_cfg, scenario_cfg) -> Plant``.
+PLANT_MODELS = {
+    "double_integrator": "pinstt.systems.double_integrator",
+    "multi_agent": "pinstt.systems.multi_agent",
+    "franka": "pinstt.systems.franka",
+}
+
+
+def make_plant(system_cfg: Mapping[str, Any], scenario_cfg: Mapping[str, Any] | None) -> Plant:
+    """The plant named by ``system.model``, with the scenario's disturbance."""
+    if not isinstance(system_cfg, Mapping):
+        raise ConfigError("system: expected a mapping")
+    model = system_cfg.get("model")
+    if model not in PLANT_MODELS:
+        raise ConfigError(f"system.model: unknown model {model!r} "
+                          f"(known: {', '.join(sorted(PLANT_MODELS))})")
+    module = importlib.import_module(PLANT_MODELS[model])
+    build = getattr(module, "from_config", None)
+    if build is None:
+        raise ConfigError(f"system.model: {model!r} has no config reader yet "
+                          f"({PLANT_MODELS[model]}.from_config)")
+    return build(system_cfg, scenario_cfg)
+
+
+def feasibility(plant: Plant, controller_cfg: Mapping[str, Any],
+                lipschitz: tuple[float, float] | None, observed: tuple[float, float],
+                psi: Any = None) -> dict[str, Any]:
+    """feas1 / feas2 of a double-integrator run, as JSON (other plants: not applicable).
+
+    feas1 uses the declared (L_c, L_r) if given, else the tube's observed rates on the grid.
+    """
+    if not isinstance(plant, DoubleIntegrator):
+        return {"applicable": False}
+    dim = plant.input_dim
+    p_v = params.vector(controller_cfg, "p_v", dim, "controller")
+    dist = plant.disturbance
+    lc, lr = lipschitz if lipschitz is not None else observed
+    vbar = params.number(controller_cfg, "v_bar", "controller",
+                         default=float(plant.velocity_limit.min()))
+    out: dict[str, Any] = {"applicable": True, "lipschitz_source":
+                           "declared" if lipschitz is not None else "observed on the grid"}
+    feas1 = check_velocity(vbar, lc, lr, p_v, psi=psi, d_bar=dist.position_bound)
+    out["feas1"] = {"passed": feas1.passed, "margin": feas1.margin, **feas1.detail}
+    if "a_r_bar" in controller_cfg:
+        feas2 = check_input(plant.input_limit, p_v=p_v,
+                            q_v=params.vector(controller_cfg, "q_v", dim, "controller"),
+                            mu_v=params.vector(controller_cfg, "mu_v", dim, "controller"),
+                            a_r_bar=params.vector(controller_cfg, "a_r_bar", dim, "controller"),
+                            w_bar=dist.bound, psi=psi)
+        out["feas2"] = {"passed": feas2.passed, "margin": feas2.margin, **feas2.detail}
+    return out
+
+
+def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mapping[str, Any],
+                 scenario_cfg: Mapping[str, Any] | None, t_final: float | None = None,
+                 dt: float = 0.01, rollouts: int = 1, robustness_fn: RobustnessFn | None = None,
+                 regions_for_scene: Mapping[str, Any] | None = None, *,
+                 lipschitz: tuple[float, float] | None = None,
+                 keep_rollouts: int | None = None) -> SimulationResult:
+    """Simulate one scenario of a case.
+
+    Parameters
+    ----------
+    tube: TubeModel (or anything with ``evaluate(t) -> (c, r, dc, dr)``, or such a callable).
+    system_cfg, controller_cfg: the case config's ``system:`` and ``controller:`` dicts.
+    scenario_cfg: one entry of ``scenarios:`` (e.g. ``{disturbance: random, bound: 0.3,
+        seed: 1}``); None means no disturbance.
+    t_final: horizon (s); default ``tube.t_final``.
+    dt: control and integration step (s).
+    rollouts: R disturbance realisations simulated at once (Monte Carlo).
+    robustness_fn: ``f(trajectory (T, m), dt) -> rho`` (the STL semantics), per rollout.
+    regions_for_scene: ``{name: shape}`` kept on the result for ``write_simulation_log``.
+    lipschitz: declared (L_c, L_r) for the feas1 report (default: rates observed on the grid).
+    keep_rollouts: rollouts with full per-step records (default all).
+
+    Returns the :class:`SimulationResult`; its summary has a ``feasibility`` entry.
+    """
+    if t_final is None:
+        t_final = getattr(tube, "t_final", None)
+        if t_final is None:
+            raise ConfigError("t_final: not given and the tube has no t_final")
+    if isinstance(rollouts, bool) or not isinstance(rollouts, int) or rollouts < 1:
+        raise ConfigError(f"rollouts: expected a positive integer, got {rollouts!r}")
+    plant = make_plant(system_cfg, scenario_cfg)
+    controller = plant.make_controller(controller_cfg)
+    result = simulate(tube, plant, controller, float(t_final), dt, rollouts=rollouts,
+                      robustness_fn=robustness_fn, keep_rollouts=keep_rollouts,
+                      a_r_bar=controller_cfg.get("a_r_bar"))
+    result.regions = regions_for_scene
+    tube_stats = result.summary["tube"]
+    result.summary["feasibility"] = feasibility(
+        plant, controller_cfg, lipschitz,
+        (tube_stats["max_center_rate"], tube_stats["max_radius_rate"]),
+        psi=getattr(controller, "psi", None))
+    result.summary["scenario"] = dict(scenario_cfg or {"disturbance": "none"})
+    return result
