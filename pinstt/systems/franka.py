@@ -12,6 +12,7 @@ Shapes: ``B`` rollouts, ``n = 7`` joints; ``q, qdot, tau: (B, 7)``, end-effector
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -19,7 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from pinstt.control import params
 from pinstt.errors import ConfigError
+from pinstt.systems.base import Measurement, TubeSample
+from pinstt.systems.disturbance import DISTURBANCE_KEYS, Disturbance, disturbance_from_config
 
 N_JOINTS = 7
 TAU_BAR = np.array([10.0, 10.0, 10.0, 10.0, 5.0, 5.0, 2.0])
@@ -155,76 +159,27 @@ class PandaKinematics:
                           f"reached within the joint limits (residual {err:.3g} m)")
 
 
-@dataclass(frozen=True)
-class FrankaScenario:
-    """What differs between the true robot and the nominal model, and what pushes on it.
+ARM_SCENARIO_KEYS = {"payload_mass", "payload_offset", "damping"}
+SYSTEM_KEYS = {"model", "initial_state", "initial_joints", "substeps", "integrator", "armature"}
 
-    payload_mass: kg at ``payload_offset: (3,)`` (flange frame); the gravity compensation
-    ignores it. force_bound: N, bound on ``||f_ext(t)||`` at the end-effector (smooth, random,
-    a sum of sinusoids with ``force_freqs`` Hz and random phases, seeded by ``seed``).
-    damping: N m s/rad, unmodelled viscous joint friction.
-    """
-
-    name: str = "nominal"
-    payload_mass: float = 0.0
-    payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.05)
-    force_bound: float = 0.0
-    force_freqs: tuple[float, ...] = (0.05, 0.13, 0.31, 0.7)
-    damping: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        """Range checks (ConfigError)."""
-        if self.payload_mass < 0 or self.force_bound < 0 or self.damping < 0:
-            raise ConfigError(f"scenario {self.name!r}: payload_mass, force_bound and damping "
-                              "must be >= 0")
-        if len(self.payload_offset) != 3:
-            raise ConfigError(f"scenario {self.name!r}: payload_offset needs 3 components")
-
-
-SCENARIOS: dict[str, FrankaScenario] = {
-    "nominal": FrankaScenario("nominal"),
-    "payload": FrankaScenario("payload", payload_mass=1.0),
-    "disturbance": FrankaScenario("disturbance", force_bound=5.0),
+#: The three scenarios of the paper's Sec. 5.3, as ``scenarios.<name>:`` config dicts. The
+#: force ``bound`` is per axis (N) like every other disturbance, so ||f|| <= sqrt(3) bound.
+SCENARIOS: dict[str, dict[str, Any]] = {
+    "nominal": {},
+    "payload": {"payload_mass": 1.0, "payload_offset": [0.0, 0.0, 0.05]},
+    "disturbance": {"disturbance": "random", "bound": 3.0, "seed": 0},
 }
 
 
-def get_scenario(name: str | FrankaScenario, **overrides: Any) -> FrankaScenario:
-    """A named scenario (``nominal``, ``payload``, ``disturbance``), fields overridden."""
-    if isinstance(name, FrankaScenario):
-        base = name
-    elif name in SCENARIOS:
-        base = SCENARIOS[name]
-    else:
-        raise ConfigError(f"unknown franka scenario {name!r}; expected one of {sorted(SCENARIOS)}")
-    if not overrides:
-        return base
-    fields = {k: getattr(base, k) for k in base.__dataclass_fields__}
-    unknown = set(overrides) - set(fields)
-    if unknown:
-        raise ConfigError(f"unknown franka scenario keys {sorted(unknown)}")
-    fields.update(overrides)
-    return FrankaScenario(**fields)
-
-
-class SmoothForce:
-    """Smooth random force ``f(t): (B, 3)`` with ``||f(t)|| <= bound`` for every t."""
-
-    def __init__(self, bound: float, freqs: tuple[float, ...], batch: int, seed: int) -> None:
-        rng = np.random.default_rng(seed)
-        k = len(freqs)
-        self.bound = float(bound)
-        self.omega = 2.0 * np.pi * np.asarray(freqs, dtype=float)            # (K,)
-        self.phase = rng.uniform(0.0, 2.0 * np.pi, size=(batch, 3, k))       # (B, 3, K)
-        amp = rng.uniform(0.5, 1.0, size=(batch, 3, k))
-        # per axis sum |a_k| = 1/sqrt(3)  =>  ||f|| <= bound
-        self.amp = amp / amp.sum(axis=-1, keepdims=True) / np.sqrt(3.0)
-
-    def __call__(self, t: float) -> np.ndarray:
-        """Force ``(B, 3)`` in newtons at time t."""
-        if self.bound == 0.0:
-            return np.zeros(self.phase.shape[:2])
-        return self.bound * np.sum(self.amp * np.sin(self.omega * t + self.phase), axis=-1)
+def split_scenario(cfg: Mapping[str, Any] | None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(arm part, disturbance part)`` of a ``scenarios.<name>:`` dict, unknown keys refused."""
+    cfg = dict(cfg or {})
+    params.check_keys(cfg, ARM_SCENARIO_KEYS | DISTURBANCE_KEYS, "scenario")
+    if float(cfg.get("position_bound", 0.0) or 0.0) != 0.0:
+        raise ConfigError("scenario.position_bound: the arm takes disturbances as end-effector "
+                          "forces (bound, N per axis); a position-rate disturbance is not modelled")
+    arm = {k: cfg.pop(k) for k in list(cfg) if k in ARM_SCENARIO_KEYS}
+    return arm, cfg
 
 
 @dataclass
@@ -252,38 +207,52 @@ class FrankaArm:
 
     Parameters
     ----------
-    scenario: a :class:`FrankaScenario` or its name (``nominal``, ``payload``, ``disturbance``).
     q0: (7,) initial joint angles; default: IK of ``x0`` if given, else :data:`Q_READY`.
     x0: (3,) initial end-effector position (solved by IK from the ready posture).
+    payload_mass, payload_offset: unmodelled point mass (kg) at (3,) in the flange frame; the
+        true model has it, the robot's gravity compensation does not.
+    damping: unmodelled viscous joint friction (N m s / rad).
+    force: end-effector force disturbance (N, a 3-D :class:`Disturbance`; default none).
     substeps: integration substeps per control step ``dt``.
-    integrator: ``"euler"`` (semi-implicit) or ``"rk4"``; gravity compensation is re-evaluated
-        at every substep (the robot side runs faster than the controller).
+    integrator: ``"euler"`` (semi-implicit) or ``"rk4"``; gravity compensation and the force
+        are re-evaluated at every substep (the robot side runs faster than the controller).
     armature: reflected rotor inertia per joint (kg m^2), in both the true and nominal model.
+    name: scenario name, for descriptions.
     """
 
     signal_dim = 3
     input_dim = N_JOINTS
+    groups = 1
 
-    def __init__(self, scenario: str | FrankaScenario = "nominal", *,
-                 q0: np.ndarray | None = None, x0: np.ndarray | None = None, substeps: int = 10,
-                 integrator: str = "euler",
-                 armature: float | np.ndarray = DEFAULT_ARMATURE) -> None:
+    def __init__(self, *, q0: np.ndarray | None = None, x0: np.ndarray | None = None,
+                 payload_mass: float = 0.0, payload_offset: Any = (0.0, 0.0, 0.05),
+                 damping: float = 0.0, force: Disturbance | None = None, substeps: int = 1,
+                 integrator: str = "euler", armature: float | np.ndarray = DEFAULT_ARMATURE,
+                 name: str = "nominal") -> None:
+        """Load the models, solve the start posture; call :meth:`reset` before stepping."""
         self.pin = import_pinocchio()
-        self.scenario = get_scenario(scenario)
         if integrator not in ("euler", "rk4"):
             raise ConfigError(f"system.integrator: expected 'euler' or 'rk4', got {integrator!r}")
-        if int(substeps) < 1:
-            raise ConfigError(f"system.substeps: must be >= 1, got {substeps!r}")
-        self.integrator, self.substeps = integrator, int(substeps)
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ConfigError(f"system.substeps: expected a positive integer, got {substeps!r}")
+        if not (payload_mass >= 0 and damping >= 0):
+            raise ConfigError("scenario.payload_mass and scenario.damping must be >= 0")
+        offset = np.asarray(payload_offset, dtype=float)
+        if offset.shape != (3,):
+            raise ConfigError(f"scenario.payload_offset: expected 3 numbers, got {payload_offset!r}")
+        self.integrator, self.substeps, self.name = integrator, substeps, name
+        self.payload_mass, self.payload_offset = float(payload_mass), offset
+        self.damping = float(damping)
+        self.force = force if force is not None else Disturbance(3)
+        if self.force.dim != 3:
+            raise ConfigError("scenario: the end-effector force disturbance must be 3-D")
         self.nominal = load_panda_model(armature)
-        self.true = add_payload(self.nominal, self.scenario.payload_mass,
-                                np.asarray(self.scenario.payload_offset))
+        self.true = add_payload(self.nominal, self.payload_mass, offset)
         self.kin = PandaKinematics(self.nominal)
         if q0 is None:
             q0 = Q_READY if x0 is None else self.kin.inverse_kinematics(np.asarray(x0), Q_READY)
         self.q0 = np.asarray(q0, dtype=float).reshape(N_JOINTS)
         self._nom_data = self.nominal.createData()
-        self.rollouts = 0
         self.reset(1)
 
     @property
@@ -297,68 +266,79 @@ class FrankaArm:
         return np.full(N_JOINTS, QDOT_BAR)
 
     def reset(self, rollouts: int) -> None:
-        """R copies at rest at ``q0``; fresh disturbance realisations (seeded by the scenario)."""
-        self.rollouts = int(rollouts)
-        self.q = np.tile(self.q0, (self.rollouts, 1))
-        self.dq = np.zeros((self.rollouts, N_JOINTS))
-        self._data = [self.true.createData() for _ in range(self.rollouts)]
-        sc = self.scenario
-        self.force = SmoothForce(sc.force_bound, sc.force_freqs, self.rollouts, sc.seed)
+        """R copies at rest at ``q0``; fresh force realisations; a fresh violation log."""
+        if isinstance(rollouts, bool) or not isinstance(rollouts, int) or rollouts < 1:
+            raise ConfigError(f"rollouts: must be a positive integer, got {rollouts!r}")
+        self.rollouts = rollouts
+        self.q = np.tile(self.q0, (rollouts, 1))
+        self.dq = np.zeros((rollouts, N_JOINTS))
+        self._data = [self.true.createData() for _ in range(rollouts)]
+        self.force.reset(rollouts)
         self.log = ViolationLog()
 
     def gravity_compensation(self, q: np.ndarray) -> np.ndarray:
         """Robot-side g_nom(q): (7,) on the nominal model (no payload) for q: (7,)."""
         return self.pin.computeGeneralizedGravity(self.nominal, self._nom_data, q).copy()
 
-    def external_torque(self, b: int, q: np.ndarray, f: np.ndarray) -> np.ndarray:
+    def _force_torque(self, b: int, q: np.ndarray, f: np.ndarray) -> np.ndarray:
         """J(q)^T f: (7,) joint torque of force ``f: (3,)`` at the end-effector of rollout b."""
         if not np.any(f):
             return np.zeros(N_JOINTS)
-        data = self._data[b]
-        jac = self.pin.computeFrameJacobian(self.true, data, q, self.kin.frame_id,
+        jac = self.pin.computeFrameJacobian(self.true, self._data[b], q, self.kin.frame_id,
                                             self.pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         return jac[:3].T @ f
 
     def acceleration(self, b: int, q: np.ndarray, dq: np.ndarray, tau_cmd: np.ndarray,
                      f: np.ndarray) -> np.ndarray:
-        """Joint acceleration (7,) of rollout b under command torque (7,) and end force (3,)."""
-        tau = (tau_cmd + self.gravity_compensation(q) + self.external_torque(b, q, f)
-               - self.scenario.damping * dq)
+        """Joint acceleration (7,) of rollout b: ABA on the true model with the torque
+        ``tau_cmd + g_nom(q) + J^T f - D dq`` (command (7,), end-effector force f (3,))."""
+        tau = tau_cmd + self.gravity_compensation(q) + self._force_torque(b, q, f)
+        if self.damping:
+            tau = tau - self.damping * dq
         return self.pin.aba(self.true, self._data[b], q, dq, tau).copy()
 
-    def step(self, u: np.ndarray, dt: float, t: float, tube: Any | None = None) -> None:
+    def _forces(self, t: float, q: np.ndarray, tube: TubeSample | None) -> np.ndarray:
+        """End-effector forces (R, 3) at time t for joint angles q (R, 7)."""
+        if self.force.kind == "none":
+            return np.zeros((q.shape[0], 3))
+        x = self.kin.position(q) if self.force.kind == "worst_case" else np.zeros((q.shape[0], 3))
+        return self.force.sample(t, x, None if tube is None else np.asarray(tube.c))[1]
+
+    def step(self, u: np.ndarray, dt: float, t: float, tube: TubeSample | None = None) -> None:
         """Advance every rollout by dt under torque ``u: (R, 7)`` held constant (not clipped)."""
         u = np.asarray(u, dtype=float).reshape(self.rollouts, N_JOINTS)
         self._record(u)
         h = float(dt) / self.substeps
+        q, dq = self.q.copy(), self.dq.copy()
         for k in range(self.substeps):
             tk = t + k * h
             if self.integrator == "euler":
-                f = self.force(tk)
+                f = self._forces(tk, q, tube)
                 for b in range(self.rollouts):
-                    a = self.acceleration(b, self.q[b], self.dq[b], u[b], f[b])
-                    self.dq[b] += h * a
-                    self.q[b] += h * self.dq[b]
+                    dq[b] += h * self.acceleration(b, q[b], dq[b], u[b], f[b])
+                    q[b] += h * dq[b]
             else:
-                f0, fm, f1 = self.force(tk), self.force(tk + 0.5 * h), self.force(tk + h)
-                for b in range(self.rollouts):
-                    self.q[b], self.dq[b] = self._rk4(b, self.q[b], self.dq[b], u[b], h,
-                                                      f0[b], fm[b], f1[b])
+                q, dq = self._rk4(q, dq, u, tk, h, tube)
+        self.q, self.dq = q, dq
         self._record_state()
 
-    def _rk4(self, b: int, q: np.ndarray, dq: np.ndarray, u: np.ndarray, h: float,
-             f0: np.ndarray, fm: np.ndarray, f1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One classical RK4 step of (q, dq) (7,) each."""
-        a1 = self.acceleration(b, q, dq, u, f0)
+    def _rk4(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray, t: float, h: float,
+             tube: TubeSample | None) -> tuple[np.ndarray, np.ndarray]:
+        """One classical RK4 step of all rollouts, (q, dq) (R, 7) each."""
+        def acc(qs: np.ndarray, vs: np.ndarray, ts: float) -> np.ndarray:
+            f = self._forces(ts, qs, tube)
+            return np.stack([self.acceleration(b, qs[b], vs[b], u[b], f[b])
+                             for b in range(self.rollouts)])
+
+        a1 = acc(q, dq, t)
         q2, v2 = q + 0.5 * h * dq, dq + 0.5 * h * a1
-        a2 = self.acceleration(b, q2, v2, u, fm)
+        a2 = acc(q2, v2, t + 0.5 * h)
         q3, v3 = q + 0.5 * h * v2, dq + 0.5 * h * a2
-        a3 = self.acceleration(b, q3, v3, u, fm)
+        a3 = acc(q3, v3, t + 0.5 * h)
         q4, v4 = q + h * v3, dq + h * a3
-        a4 = self.acceleration(b, q4, v4, u, f1)
-        q_new = q + h / 6.0 * (dq + 2 * v2 + 2 * v3 + v4)
-        v_new = dq + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
-        return q_new, v_new
+        a4 = acc(q4, v4, t + h)
+        return (q + h / 6.0 * (dq + 2 * v2 + 2 * v3 + v4),
+                dq + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4))
 
     def _record(self, u: np.ndarray) -> None:
         """Note torque-limit violations of the command u (R, 7)."""
@@ -378,31 +358,68 @@ class FrankaArm:
         outside = (self.q < self.kin.q_lower) | (self.q > self.kin.q_upper)
         log.q_violations += int(np.count_nonzero(outside))
 
-    def measure(self) -> Any:
-        """Measurement: x (R, 3), v = J dq (R, 3); extra q, dq (R, 7), jacobian (R, 3, 7)."""
-        from pinstt.systems.base import Measurement
-
+    def measure(self) -> Measurement:
+        """x (R, 3), v = J dq (R, 3); extra ``q``, ``dq`` (R, 7) and ``jacobian`` (R, 3, 7)."""
         x, jac = self.kin.position_jacobian(self.q)
         v = np.einsum("rij,rj->ri", jac, self.dq)
-        return Measurement(x, v, {"q": self.q.copy(), "dq": self.dq.copy(), "jacobian": jac})
+        return Measurement(x, v, {"q": self.q, "dq": self.dq, "jacobian": jac})
 
-    def make_controller(self, controller_cfg: Any) -> Any:
-        """The task-space tube controller (franka_control) built from a ``controller:`` dict."""
+    def make_controller(self, controller_cfg: Mapping[str, Any] | None) -> Any:
+        """The task-space tube controller (:mod:`franka_control`) from a ``controller:`` dict."""
         from pinstt.systems.franka_control import FrankaTubeController
 
         return FrankaTubeController.from_config(controller_cfg, self)
 
     def describe(self) -> dict[str, Any]:
-        """JSON-able description of the model, limits, scenario and violations so far."""
-        sc = self.scenario
-        return {"system": "franka", "model": "example-robot-data panda (7 arm joints)",
+        """JSON-able model, limits, scenario, and the limit violations seen so far."""
+        return {"model": "franka", "urdf": "example-robot-data panda (7 arm joints, fingers locked)",
                 "end_effector": EE_FRAME, "signal_dim": 3, "input_dim": N_JOINTS,
                 "input_limit": TAU_BAR.tolist(), "velocity_limit": [QDOT_BAR] * N_JOINTS,
-                "armature": self.nominal.armature.tolist(), "q0": self.q0.tolist(),
+                "joint_lower": self.kin.q_lower.tolist(), "joint_upper": self.kin.q_upper.tolist(),
+                "armature": self.nominal.armature.tolist(), "initial_joints": self.q0.tolist(),
                 "integrator": self.integrator, "substeps": self.substeps,
                 "gravity_compensation": "nominal model (payload not included)",
-                "scenario": {"name": sc.name, "payload_mass": sc.payload_mass,
-                             "payload_offset": list(sc.payload_offset),
-                             "force_bound": sc.force_bound, "force_freqs": list(sc.force_freqs),
-                             "damping": sc.damping, "seed": sc.seed},
+                "scenario": {"name": self.name, "payload_mass": self.payload_mass,
+                             "payload_offset": self.payload_offset.tolist(),
+                             "damping": self.damping, "force": self.force.describe()},
                 "violations": self.log.as_dict()}
+
+
+def from_config(system_cfg: Mapping[str, Any],
+                scenario_cfg: Mapping[str, Any] | None = None, name: str = "nominal") -> FrankaArm:
+    """The arm from ``system:`` (keys SYSTEM_KEYS) and one ``scenarios.<name>:`` dict.
+
+    ``system.initial_state`` is the (3,) end-effector start (solved by IK) and
+    ``system.initial_joints`` a (7,) posture (takes precedence); ``scenario`` holds the force
+    disturbance keys of :mod:`disturbance` (N per axis at the end-effector) and
+    ``payload_mass``, ``payload_offset``, ``damping``.
+    """
+    params.check_keys(system_cfg, SYSTEM_KEYS, "system")
+    if system_cfg.get("model", "franka") != "franka":
+        raise ConfigError(f"system.model: expected 'franka', got {system_cfg.get('model')!r}")
+    arm, dist = split_scenario(scenario_cfg)
+    q0 = x0 = None
+    if "initial_joints" in system_cfg:
+        q0 = params.vector(system_cfg, "initial_joints", N_JOINTS, "system")
+    elif "initial_state" in system_cfg:
+        x0 = params.vector(system_cfg, "initial_state", 3, "system")
+    kwargs: dict[str, Any] = {}
+    if "payload_mass" in arm:
+        kwargs["payload_mass"] = params.number(arm, "payload_mass", "scenario", nonnegative=True)
+    if "payload_offset" in arm:
+        kwargs["payload_offset"] = params.vector(arm, "payload_offset", 3, "scenario")
+    if "damping" in arm:
+        kwargs["damping"] = params.number(arm, "damping", "scenario", nonnegative=True)
+    if "armature" in system_cfg:
+        kwargs["armature"] = params.vector(system_cfg, "armature", N_JOINTS, "system",
+                                           nonnegative=True)
+    return FrankaArm(q0=q0, x0=x0, force=disturbance_from_config(dist, 3),
+                     substeps=system_cfg.get("substeps", 1),
+                     integrator=system_cfg.get("integrator", "euler"), name=name, **kwargs)
+
+
+def scenario_plant(name: str = "nominal", **system: Any) -> FrankaArm:
+    """The arm in one of :data:`SCENARIOS` (``system`` keys as in :func:`from_config`)."""
+    if name not in SCENARIOS:
+        raise ConfigError(f"unknown franka scenario {name!r}; expected one of {sorted(SCENARIOS)}")
+    return from_config(system, SCENARIOS[name], name=name)
