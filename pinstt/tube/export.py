@@ -1,0 +1,206 @@
+"""Export a tube network to a single-file ONNX model ``t -> (c, r, dc/dt, dr/dt)``.
+
+The graph is written directly with ``onnx.helper`` from the float64 weights, not with
+``torch.onnx.export``: in torch 2.13 the default (dynamo) exporter needs the ``onnxscript``
+package, which is not a dependency, and the TorchScript exporter still works but is
+deprecated and warns. The network is a fixed MLP with an explicit forward-mode derivative, so
+building the graph by hand is short, exact (same formula as ``TubeNet.forward``), depends on no
+exporter's tracing behaviour, and lets us pick a numerically safe softplus and an old opset /
+IR version that any onnxruntime on a robot can run. The result is checked against the float64
+network with onnxruntime before it is renamed into place.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from collections.abc import Mapping
+
+import numpy as np
+import onnx
+import torch
+from onnx import TensorProto, helper, numpy_helper
+
+from pinstt import __version__
+from pinstt.artifacts import atomic_path
+from pinstt.errors import CertificateError
+from pinstt.tube.network import TubeNet
+
+#: ONNX opset and IR version of the exported graph (onnxruntime >= 1.13 runs them).
+OPSET = 17
+IR_VERSION = 8
+OUTPUT_NAMES = ("c", "r", "dc", "dr")
+
+
+def _graph(net: TubeNet) -> onnx.ModelProto:
+    """Build the ONNX model of ``net`` (weights rounded once from float64 to float32)."""
+    def w64(x: torch.Tensor) -> np.ndarray:
+        return x.detach().cpu().to(torch.float64).numpy()
+
+    inits: list[onnx.TensorProto] = []
+    nodes: list[onnx.NodeProto] = []
+
+    def const(name: str, value: np.ndarray | float) -> str:
+        inits.append(numpy_helper.from_array(np.asarray(value, dtype=np.float32), name))
+        return name
+
+    def node(op: str, inputs: list[str], output: str, **attrs: object) -> str:
+        nodes.append(helper.make_node(op, inputs, [output], name=f"{op}_{output}", **attrs))
+        return output
+
+    gain = 2.0 / net.t_final
+    axes = "axes_1"
+    inits.append(numpy_helper.from_array(np.array([1], dtype=np.int64), axes))
+    t2 = node("Unsqueeze", ["t", axes], "t_col")
+    s = node("Sub", [node("Mul", [t2, const("gain", gain)], "t_scaled"), const("one", 1.0)], "s")
+    h, dh = s, None
+    for i, layer in enumerate(net.hidden):
+        w, b = w64(layer.weight), w64(layer.bias)
+        z = node("Add", [node("MatMul", [h, const(f"W{i}", w.T)], f"hw{i}"),
+                         const(f"b{i}", b)], f"z{i}")
+        if dh is None:  # first layer: dh/dt of the input is the constant gain
+            dz = const(f"dz{i}", gain * w.T)
+        else:
+            dz = node("MatMul", [dh, f"W{i}"], f"dz{i}")
+        if net.activation == "tanh":
+            a = node("Tanh", [z], f"h{i}")
+            slope = node("Sub", ["one", node("Mul", [a, a], f"hh{i}")], f"slope{i}")
+        else:
+            sig = node("Sigmoid", [z], f"sig{i}")
+            a = node("Mul", [z, sig], f"h{i}")
+            one_minus = node("Sub", ["one", sig], f"oms{i}")
+            inner = node("Add", ["one", node("Mul", [z, one_minus], f"zoms{i}")], f"inner{i}")
+            slope = node("Mul", [sig, inner], f"slope{i}")
+        h, dh = a, node("Mul", [slope, dz], f"dh{i}")
+
+    d = net.dim
+    head_w, head_b = w64(net.head.weight), w64(net.head.bias)
+    c_scale, c_offset = w64(net.c_scale), w64(net.c_offset)
+    wc = (c_scale[:, None] * head_w[:d]).T  # (width, dim), c_scale folded in
+    bc = c_offset + c_scale * head_b[:d]
+    node("Add", [node("MatMul", [h, const("Wc", wc)], "hwc"), const("bc", bc)], "c")
+    node("MatMul", [dh, "Wc"], "dc")
+    zr = node("Add", [node("MatMul", [h, const("wr", head_w[d])], "hwr"),
+                      const("br", head_b[d])], "zr")
+    dzr = node("MatMul", [dh, "wr"], "dzr")
+    # softplus(z) = relu(z) + log(1 + exp(-|z|)): no overflow for any z
+    tail = node("Log", [node("Add", ["one", node("Exp", [node("Neg", [node("Abs", [zr], "abs_zr")],
+                                                             "neg_abs_zr")], "exp_zr")],
+                             "one_exp_zr")], "log_zr")
+    sp = node("Add", [node("Relu", [zr], "relu_zr"), tail], "softplus_zr")
+    node("Add", [const("r_floor", net.r_floor),
+                 node("Mul", [const("r_scale", net.r_scale), sp], "r_scaled")], "r")
+    sg = node("Sigmoid", [zr], "sig_zr")
+    node("Mul", [node("Mul", ["r_scale", sg], "r_sig"), dzr], "dr")
+
+    n = "N"
+    graph = helper.make_graph(
+        nodes, "pinstt_tube",
+        [helper.make_tensor_value_info("t", TensorProto.FLOAT, [n])],
+        [helper.make_tensor_value_info("c", TensorProto.FLOAT, [n, d]),
+         helper.make_tensor_value_info("r", TensorProto.FLOAT, [n]),
+         helper.make_tensor_value_info("dc", TensorProto.FLOAT, [n, d]),
+         helper.make_tensor_value_info("dr", TensorProto.FLOAT, [n])],
+        initializer=inits)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)],
+                              producer_name="pinstt", producer_version=__version__,
+                              doc_string="pinstt spatiotemporal tube t -> (c, r, dc/dt, dr/dt)")
+    model.ir_version = IR_VERSION
+    return model
+
+
+def _same(key: str, given: str, actual: str) -> bool:
+    """Whether a caller's ``dim`` / ``t_final`` metadata string means the network's value."""
+    try:
+        if key == "dim":
+            return int(given) == int(actual)
+        return float(given) == float(actual)
+    except ValueError:
+        return False
+
+
+def _reference(net: TubeNet, t: np.ndarray) -> list[np.ndarray]:
+    """The float64 torch network at times ``t`` (N,): [c, r, dc, dr]."""
+    ref = copy.deepcopy(net).to(torch.float64).eval()
+    with torch.no_grad():
+        return [x.numpy() for x in ref(torch.from_numpy(np.asarray(t, dtype=np.float64)))]
+
+
+def export_onnx(net: TubeNet, path: str | os.PathLike[str], metadata: Mapping[str, str],
+                check_times: np.ndarray, tolerance: float) -> None:
+    """Write ``net`` as a single-file ONNX model and check it against the float64 network.
+
+    Parameters
+    ----------
+    net : the trained tube network.
+    path : destination ``.onnx`` file (written atomically; untouched on failure).
+    metadata : string key/value pairs stored as ONNX ``metadata_props``; ``dim`` and
+        ``t_final`` are added from ``net`` when absent (and must agree with it when given).
+    check_times : (M,) times at which onnxruntime must reproduce the network.
+    tolerance : largest accepted absolute difference, over all outputs, between onnxruntime
+        (float32) and the float64 network; a larger one raises :class:`CertificateError`.
+
+    The model has input ``t`` (N,) float32 and outputs ``c`` (N, dim), ``r`` (N,),
+    ``dc`` (N, dim), ``dr`` (N,).
+    """
+    if not isinstance(net, TubeNet):
+        raise TypeError(f"expected a TubeNet, got {type(net).__name__}")
+    tolerance = float(tolerance)
+    if not (np.isfinite(tolerance) and tolerance >= 0.0):
+        raise ValueError(f"tolerance must be finite and >= 0, got {tolerance}")
+    times = np.asarray(check_times, dtype=np.float64)
+    if times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times)):
+        raise ValueError("check_times must be a non-empty 1-D array of finite times")
+    meta: dict[str, str] = {}
+    for key, value in metadata.items():
+        if not isinstance(key, str) or not isinstance(value, str):
+            raise ValueError(f"metadata must map str to str, got {key!r}: {value!r}")
+        meta[key] = value
+    for key, value in (("dim", str(net.dim)), ("t_final", repr(float(net.t_final)))):
+        if key not in meta:
+            meta[key] = value
+        elif not _same(key, meta[key], value):
+            raise ValueError(f"metadata {key}={meta[key]!r} disagrees with the network ({value})")
+
+    model = _graph(net)
+    helper.set_model_props(model, meta)
+    onnx.checker.check_model(model, full_check=True)
+
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(model.SerializeToString())
+        _check_file(net, tmp, times, tolerance)
+
+
+def _check_file(net: TubeNet, file: os.PathLike[str], times: np.ndarray, tolerance: float) -> None:
+    """Run the written model with onnxruntime and compare it with the float64 network."""
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    opts.inter_op_num_threads = 1
+    opts.log_severity_level = 3
+    sess = ort.InferenceSession(os.fspath(file), opts, providers=["CPUExecutionProvider"])
+    names = [o.name for o in sess.get_outputs()]
+    if len(names) != 4 or tuple(names) != OUTPUT_NAMES:
+        raise CertificateError(f"exported ONNX model has outputs {names}, expected {list(OUTPUT_NAMES)}")
+    # the given times, then one batch of another size (a dynamic-batch check)
+    other = 7 if times.size != 7 else 5
+    batches = [times, np.linspace(float(times.min()), float(times.max()), other)]
+    worst, where = 0.0, ""
+    for batch in batches:
+        t32 = batch.astype(np.float32)
+        got = sess.run(list(OUTPUT_NAMES), {"t": t32})
+        ref = _reference(net, t32.astype(np.float64))
+        for name, g, r in zip(OUTPUT_NAMES, got, ref):
+            if g.shape != r.shape:
+                raise CertificateError(f"exported ONNX output {name} has shape {g.shape}, "
+                                       f"expected {r.shape}")
+            diff = np.abs(g.astype(np.float64) - r)
+            diff = np.where(np.isnan(diff), np.inf, diff)
+            if diff.size and float(diff.max()) > worst:
+                k = int(np.unravel_index(np.argmax(diff), diff.shape)[0])
+                worst, where = float(diff.max()), f"output {name} at t={float(t32[k]):.6g}"
+    if not worst <= tolerance:
+        raise CertificateError(
+            f"exported ONNX model differs from the float64 network by {worst:.3g} "
+            f"({where}), more than the tolerance {tolerance:.3g}; the model was not written")
