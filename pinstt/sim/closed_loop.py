@@ -231,7 +231,10 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
                      "max_abs_over_limit": float((max_vel / vlim).max()),
                      "max_speed": float(max_speed.max())},
         "funnel": {"max_abs_e_v_over_gamma": float(funnel_ratio.max()),
-                   "rollouts_outside": int(np.sum(funnel_ratio >= 1.0))},
+                   "rollouts_outside": int(np.sum(funnel_ratio >= 1.0)),
+                   # a zero-order hold moves v by up to taubar dt per step: funnel widths far
+                   # below this cannot be held in discrete time, whatever the continuous proof
+                   "sampling_floor": (taubar * dt).tolist()},
         "reference": {"max_abs_dv_r_dt": float(max_dvr.max()),
                       "a_r_bar": None if a_r_bar is None else np.atleast_1d(
                           np.asarray(a_r_bar, dtype=float)).tolist()},
