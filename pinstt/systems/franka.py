@@ -35,6 +35,15 @@ FR3_Q_LOWER = np.array([-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.
 FR3_Q_UPPER = np.array([2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159])
 #: Reflected rotor inertia per joint (kg m^2), as in MuJoCo Menagerie's FR3 model.
 DEFAULT_ARMATURE = 0.1
+#: Task-space balls (centre (3,) m, radius m) for the paper's sequential reach task (Sec. 5.3):
+#: every point of every ball, and the straight segments S-T1-T2-T3-T1-S, have IK solutions at
+#: least 0.68 rad inside the FR3 joint limits, with the smallest Jacobian singular value >= 0.27 m.
+SEQUENTIAL_REACH_TARGETS: dict[str, tuple[tuple[float, float, float], float]] = {
+    "S": ((0.40, 0.00, 0.45), 0.05),
+    "T1": ((0.50, 0.25, 0.35), 0.05),
+    "T2": ((0.55, 0.00, 0.55), 0.05),
+    "T3": ((0.50, -0.25, 0.35), 0.05),
+}
 EE_FRAME = "panda_hand_tcp"
 FLANGE_FRAME = "panda_link8"
 _FINGERS = ("panda_finger_joint1", "panda_finger_joint2")

@@ -22,6 +22,7 @@ import numpy as np
 
 from pinstt.control import params
 from pinstt.control.controller import Funnel, funnel_input, reference_velocity
+from pinstt.control.feasibility import Check
 from pinstt.control.psi import Psi, make_psi
 from pinstt.errors import ConfigError
 from pinstt.systems.base import ControlOutput, Measurement, TubeSample
@@ -135,3 +136,42 @@ class FrankaTubeController:
                 "q_v": self.funnel.q_v.tolist(), "mu_v": self.funnel.mu_v.tolist(),
                 "dls_damping": self.dls_damping, "nullspace_gain": self.nullspace_gain,
                 "nullspace_speed": self.nullspace_speed, "q_rest": self.q_rest.tolist()}
+
+
+def _sphere(n: int = 400) -> np.ndarray:
+    """(n, 3) near-uniform unit vectors (Fibonacci lattice), deterministic."""
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = np.pi * (1.0 + 5.0 ** 0.5) * k
+    rho = np.sqrt(1.0 - z * z)
+    return np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
+
+
+def stage1_check(ctl: FrankaTubeController, jacobians: np.ndarray, L_c: float, L_r: float,
+                 t: float | None = None) -> Check:
+    """Task-space analogue of ``eqn:feas1`` at postures with Jacobians ``(K, 3, 7)``.
+
+    Available: the inward end-effector speed the reference reaches at the tube boundary in the
+    worst direction, ``Psi(1) min(vbar, cap / (||J^+ u||_inf vbar / vbar + nullspace_speed))``
+    times ``sigma_min(J J^+)``. Required: ``L_c + L_r + ||J||_2 ||gamma_v||_2`` with gamma_v at
+    ``t`` (t = None: the funnel floor q_v; t = 0: p_v). A sufficient, conservative condition.
+    """
+    jac = np.asarray(jacobians, dtype=float).reshape(-1, 3, N_JOINTS)
+    jpinv = damped_pinv(jac, ctl.dls_damping)                              # (K, 7, 3)
+    dirs = _sphere()
+    per_unit = np.abs(np.einsum("kij,nj->kni", jpinv, dirs)).max(axis=2)    # (K, n) rad/s/(m/s)
+    cap = float(ctl.qdot_r_cap.min())
+    null = ctl.nullspace_speed if ctl.nullspace_gain > 0 else 0.0
+    speed = np.minimum(ctl.vbar, np.maximum(cap - null, 0.0) / per_unit).min(axis=1)  # (K,)
+    jjp = np.einsum("kij,kjl->kil", jac, jpinv)
+    shrink = np.linalg.eigvalsh(0.5 * (jjp + np.transpose(jjp, (0, 2, 1))))[:, 0]
+    available = ctl.psi.at_one * speed * shrink
+    gamma = ctl.funnel.q_v if t is None else ctl.funnel.width(float(t))
+    jnorm = np.linalg.norm(jac, ord=2, axis=(1, 2))
+    required = float(L_c) + float(L_r) + jnorm * float(np.linalg.norm(gamma))
+    margins = available - required
+    return Check(bool(np.all(margins >= 0)), float(margins.min()), {
+        "condition": "eqn:feas1 (task space, through J^+ and the joint-speed cap)",
+        "available": available.tolist(), "required": required.tolist(),
+        "L_c": float(L_c), "L_r": float(L_r), "norm_gamma_v": float(np.linalg.norm(gamma)),
+        "jacobian_norm": jnorm.tolist()})
