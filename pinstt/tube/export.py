@@ -127,8 +127,10 @@ def _reference(net: TubeNet, t: np.ndarray) -> list[np.ndarray]:
 
 
 def export_onnx(net: TubeNet, path: str | os.PathLike[str], metadata: Mapping[str, str],
-                check_times: np.ndarray, tolerance: float) -> None:
-    """Write ``net`` as a single-file ONNX model and check it against the float64 network.
+                check_times: np.ndarray, tolerance: float) -> float:
+    """Write ``net`` as a single-file ONNX model, check it against the float64 network.
+
+    Returns the largest absolute difference found (for the certificate / log).
 
     Parameters
     ----------
@@ -141,7 +143,8 @@ def export_onnx(net: TubeNet, path: str | os.PathLike[str], metadata: Mapping[st
         (float32) and the float64 network; a larger one raises :class:`CertificateError`.
 
     The model has input ``t`` (N,) float32 and outputs ``c`` (N, dim), ``r`` (N,),
-    ``dc`` (N, dim), ``dr`` (N,).
+    ``dc`` (N, dim), ``dr`` (N,). Times are rounded to float32 before the float64 reference
+    is evaluated, so the difference measures the model, not the rounding of ``t``.
     """
     if not isinstance(net, TubeNet):
         raise TypeError(f"expected a TubeNet, got {type(net).__name__}")
@@ -168,11 +171,13 @@ def export_onnx(net: TubeNet, path: str | os.PathLike[str], metadata: Mapping[st
 
     with atomic_path(path) as tmp:
         tmp.write_bytes(model.SerializeToString())
-        _check_file(net, tmp, times, tolerance)
+        worst = _check_file(net, tmp, times, tolerance)
+    return worst
 
 
-def _check_file(net: TubeNet, file: os.PathLike[str], times: np.ndarray, tolerance: float) -> None:
-    """Run the written model with onnxruntime and compare it with the float64 network."""
+def _check_file(net: TubeNet, file: os.PathLike[str], times: np.ndarray,
+                tolerance: float) -> float:
+    """Run the written model with onnxruntime; return its largest difference from float64."""
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
@@ -204,3 +209,4 @@ def _check_file(net: TubeNet, file: os.PathLike[str], times: np.ndarray, toleran
         raise CertificateError(
             f"exported ONNX model differs from the float64 network by {worst:.3g} "
             f"({where}), more than the tolerance {tolerance:.3g}; the model was not written")
+    return worst

@@ -1,0 +1,26 @@
+"""Argument and loading helpers shared by the stage commands."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from pinstt.config import CaseConfig, load_case
+from pinstt.stl import ir, parse_file
+
+
+def add_case_argument(parser: argparse.ArgumentParser) -> None:
+    """``--case specs/<case>.yaml`` (the spec is the .stl it names, by default beside it)."""
+    parser.add_argument("--case", required=True, type=Path, metavar="YAML",
+                        help="case settings file, e.g. specs/quadrotor.yaml")
+
+
+def load_case_and_spec(path: Path) -> tuple[CaseConfig, ir.Spec]:
+    """The validated case settings and its parsed, checked spec."""
+    case = load_case(path)
+    return case, parse_file(case.spec_path)
+
+
+def case_inputs(case: CaseConfig) -> dict[str, Path]:
+    """Provenance inputs every stage records: the spec text and the case settings."""
+    return {"spec": case.spec_path, "case": case.path}

@@ -1,0 +1,26 @@
+"""`pinstt sample`: the collocation set of a case -> collocation.npz."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from pinstt.artifacts import make_meta
+from pinstt.commands.common import add_case_argument, case_inputs, load_case_and_spec
+from pinstt.tube.collocation import make_collocation, write_collocation
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_case_argument(parser)
+    parser.add_argument("-o", "--output", required=True, type=Path, help="collocation.npz to write")
+
+
+def run(args: argparse.Namespace) -> int:
+    case, spec = load_case_and_spec(args.case)
+    coll = make_collocation(spec, case.tube, str(case.path))
+    meta = make_meta("collocation", case_inputs(case), seed=None, grid_spacing=coll.spacing,
+                     eps=coll.eps, time_points=int(coll.t.size), ball_samples=int(coll.lam.size))
+    write_collocation(args.output, coll, meta)
+    print(f"{args.output}: {coll.t.size} time points (spacing {coll.spacing:g} s), "
+          f"{coll.lam.size} ball samples, covering radius eps = {coll.eps:.4g}")
+    return 0

@@ -1,0 +1,241 @@
+"""Physics-informed training of the tube (paper Sec. 3.1, Algorithm 1; DESIGN.md §5).
+
+Loss ``sum w_i L_i``: L1 radius >= r_d, L2 robustness >= delta (the sound interval robustness
+of the tube inflated exactly as the verifier inflates it, or the paper's sampled signals with
+the margin eta_hat = -L eps), L3 ``||dc/dt|| <= L_c``, L4 ``|dr/dt| <= L_r`` (analytic
+derivatives), and the start condition ``||x0 - c(0)|| <= r(0) - margin``. Early epochs use a
+smooth (log-sum-exp) robustness whose temperature decays to zero, so every part of the task
+pulls on the tube; training stops as soon as every hinge of the exact loss is zero. When the
+loss stalls above zero the task is declared infeasible (InfeasibleError, exit 3).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import torch
+
+from pinstt.config import CaseConfig
+from pinstt.errors import ConfigError, InfeasibleError
+from pinstt.stl import ir
+from pinstt.stl.backend import TorchOps
+from pinstt.stl.semantics import robustness
+from pinstt.stl.tube_bounds import tube_robustness
+from pinstt.tube.collocation import Collocation, unit_sphere
+from pinstt.tube.goals import training_goals
+from pinstt.tube.network import TubeNet
+from pinstt.tube.soft import SoftTorchOps
+
+TERMS = ("radius", "robustness", "speed", "radius_rate", "start")
+
+
+@dataclass
+class TrainReport:
+    """What training achieved: epochs, time, the final hinge terms and worst robustness."""
+
+    epochs: int
+    seconds: float
+    terms: dict[str, float]
+    robustness: float
+    eta_hat: float
+    lipschitz: float
+    history: list[dict[str, float]] = field(default_factory=list)
+
+
+def initial_state(spec: ir.Spec, case: CaseConfig) -> np.ndarray:
+    """The declared initial position x0 as a flat (dim,) array."""
+    x0 = np.asarray(case.system["initial_state"], dtype=float)
+    if x0.shape != (spec.layout.dim,):
+        raise ConfigError(f"{case.path}: key 'system.initial_state' has {x0.size} entries but the "
+                          f"spec's signal has {spec.layout.dim} ({', '.join(spec.layout.names())})")
+    return x0
+
+
+def workspace_scale(spec: ir.Spec, x0: np.ndarray) -> np.ndarray:
+    """Half-extent per component of the box holding x0 and every bounded region's centre."""
+    points = [x0]
+    for _, shape in spec.regions:
+        for s in ir.shapes_of(shape):
+            if isinstance(s, (ir.Ball, ir.Box)) and len(s.center) == spec.layout.agent_dim:
+                points.append(np.tile(s.center, spec.layout.n_agents))
+    pts = np.stack(points)
+    half = (pts.max(0) - pts.min(0)) / 2
+    return np.maximum(half, 0.5)
+
+
+def build_network(spec: ir.Spec, case: CaseConfig) -> TubeNet:
+    """A fresh tube network for ``spec`` whose centre starts at x0 with a radius containing it."""
+    if spec.layout.n_agents != 1:
+        raise ConfigError(f"{case.path}: multi-agent tubes are not supported by this pinstt yet "
+                          f"(the spec declares {spec.layout.n_agents} agents)")
+    tube = case.tube
+    x0 = initial_state(spec, case)
+    net = TubeNet(spec.layout.dim, spec.horizon, width=tube["width"], depth=tube["depth"],
+                  activation=tube["activation"], r_floor=tube["r_min"], c_offset=x0.tolist(),
+                  c_scale=workspace_scale(spec, x0).tolist(), r_scale=1.0)
+    with torch.no_grad():
+        net.head.weight.mul_(0.01)
+        net.head.bias.zero_()
+        r0 = max(2.0 * tube["r_min"], 4.0 * tube["start_margin"], 0.1)
+        net.head.bias[-1] = math.log(math.expm1(r0))  # softplus^-1: r(t) ~ r_min + r0
+    return net
+
+
+def theorem_lipschitz(spec: ir.Spec, case: CaseConfig, eps: float, r_bar: float) -> float:
+    """The paper's L of Theorem 3.3 (``th:constr``) for the sampled mode's margin eta_hat = -L eps."""
+    l_rho = max((ir.predicate_lipschitz(p) for p in ir.predicates(spec.formula)), default=1.0)
+    l_rho = 1.0 if not math.isfinite(l_rho) else l_rho
+    n = spec.layout.agent_dim
+    l_s = math.sqrt(max(n - 1, 1))
+    l_mu = l_rho * r_bar * math.sqrt(l_s**2 + 1)
+    l_c, l_r = case.tube["L_c"], case.tube["L_r"]
+    return max(l_r, math.sqrt(l_mu**2 + l_rho**2 * (l_c + l_r) ** 2))
+
+
+class TubeObjective:
+    """The training loss on a collocation set; ``terms`` returns each hinge term."""
+
+    def __init__(self, spec: ir.Spec, case: CaseConfig, coll: Collocation, dtype: torch.dtype) -> None:
+        self.spec, self.case, self.coll = spec, case, coll
+        tube = case.tube
+        self.t = torch.as_tensor(coll.t, dtype=dtype)
+        self.x0 = torch.as_tensor(initial_state(spec, case), dtype=dtype)
+        self.l_c, self.l_r = float(tube["L_c"]), float(tube["L_r"])
+        keep = 1.0 - float(tube["rate_margin"])
+        self.speed_limit, self.rate_limit = keep * self.l_c, keep * self.l_r
+        self.inflate = (self.l_c + self.l_r) * coll.spacing / 2  # the verifier's inflation
+        self.delta = float(tube["delta"])
+        self.start_margin = float(tube["start_margin"])
+        self.r_min = float(tube["r_min"])
+        self.r_max = tube.get("r_max")
+        self.mode = tube["robustness"]
+        self.ops = TorchOps()
+        if self.mode == "sampled":
+            dirs = unit_sphere(coll.theta) * coll.lam[:, None]
+            self.offsets = torch.as_tensor(dirs, dtype=dtype)  # (M, n)
+        self.eta_hat = 0.0
+        self.goals = training_goals(spec.formula, spec.layout, initial_state(spec, case))
+
+    def robustness(self, c: torch.Tensor, r: torch.Tensor, temperature: float) -> torch.Tensor:
+        """Robustness of each training goal, (G,): the lower bound over the inflated tube, or
+        the worst sampled signal."""
+        ops = SoftTorchOps(temperature) if temperature > 0 else self.ops
+        values = []
+        for goal in self.goals:
+            spec = replace(self.spec, formula=goal)
+            if self.mode == "interval":
+                rad = (r + self.inflate)[:, None]
+                values.append(tube_robustness(spec, c, rad, self.coll.spacing, ops=ops).lo)
+                continue
+            signals = c[None] + r[None, :, None] * self.offsets[:, None, :]  # (M, N, n)
+            rho = robustness(spec, signals, self.coll.spacing, ops=ops)
+            values.append(rho.min() if temperature == 0
+                          else -temperature * torch.logsumexp(-rho / temperature, 0))
+        return torch.stack(values)
+
+    def terms(self, net: TubeNet, temperature: float) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        """Hinge terms (each zero when satisfied) and the exact-or-soft robustness value."""
+        c, r, dc, dr = net(self.t)
+        rho = self.robustness(c, r, temperature)
+        speed = torch.sqrt((dc * dc).sum(-1) + 1e-12)
+        terms = {
+            "radius": torch.relu(self.r_min - r).mean(),
+            "robustness": torch.relu(self.delta - self.eta_hat - rho).sum(),
+            "speed": torch.relu(speed - self.speed_limit).mean(),
+            "radius_rate": torch.relu(dr.abs() - self.rate_limit).mean(),
+            "start": torch.relu(torch.linalg.norm(self.x0 - c[0]) - r[0] + self.start_margin),
+        }
+        if self.r_max is not None:
+            terms["radius"] = terms["radius"] + torch.relu(r - float(self.r_max)).mean()
+        return terms, rho.min()
+
+
+def _progress(epoch: int, terms: dict[str, float], rho: float, stream: Any) -> None:
+    parts = " ".join(f"{k}={v:.2e}" for k, v in terms.items())
+    stream.write(f"\r  epoch {epoch:5d}  worst robustness {rho:+.4f}  {parts}   ")
+    stream.flush()
+
+
+def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool = True,
+          stream: Any = sys.stderr) -> tuple[TubeNet, TrainReport]:
+    """Train a tube for ``spec``; raise InfeasibleError when the loss stalls above zero."""
+    settings = case.training
+    torch.set_num_threads(int(settings["threads"]))
+    torch.manual_seed(int(settings["seed"]))
+    dtype = torch.float64
+    net = build_network(spec, case).to(dtype)
+    objective = TubeObjective(spec, case, coll, dtype)
+    if objective.mode == "sampled":
+        r_bar = float(case.tube.get("r_max") or 1.0)
+        lip = theorem_lipschitz(spec, case, coll.eps, r_bar)
+        objective.eta_hat = -lip * coll.eps
+    else:
+        lip = 0.0
+    weights = settings["weights"]
+    opt = torch.optim.Adam(net.parameters(), lr=float(settings["learning_rate"]))
+    t0 = time.perf_counter()
+    # soft_temperature is relative to the workspace size: gaps between sub-formulas are
+    # metres apart, and log-sum-exp only mixes terms within a few temperatures of each other
+    temperature = float(settings["soft_temperature"]) * float(np.max(net.c_scale.numpy()))
+    decay = float(settings["soft_decay"])
+    best, stall, history = math.inf, 0, []
+    max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])
+    epoch = 0
+    exact_terms: dict[str, float] = {}
+    rho_exact = -math.inf
+    for epoch in range(1, max_epochs + 1):
+        soft = temperature * (decay ** epoch)
+        soft = soft if soft > 1e-3 else 0.0
+        opt.zero_grad(set_to_none=True)
+        terms, rho = objective.terms(net, soft)
+        loss = sum(float(weights[k]) * v for k, v in terms.items())
+        if soft:
+            with torch.no_grad():
+                exact, rho_e = objective.terms(net, 0.0)
+        else:
+            exact, rho_e = terms, rho
+        exact_terms = {k: float(v.detach()) for k, v in exact.items()}
+        rho_exact = float(rho_e.detach())
+        total = sum(float(weights[k]) * v for k, v in exact_terms.items())
+        history.append({"epoch": epoch, "loss": total, "robustness": rho_exact, **exact_terms})
+        if progress and (epoch % 25 == 0 or epoch == 1):
+            _progress(epoch, exact_terms, rho_exact, stream)
+        if total == 0.0:
+            break
+        if total < best * (1 - 1e-3):
+            best, stall = total, 0
+        else:
+            stall += 1
+            if stall >= patience and not soft:
+                break
+        loss.backward()
+        opt.step()
+    seconds = time.perf_counter() - t0
+    if progress:
+        _progress(epoch, exact_terms, rho_exact, stream)
+        stream.write("\n")
+    report = TrainReport(epoch, seconds, exact_terms, rho_exact, objective.eta_hat, lip, history)
+    if any(v > 0 for v in exact_terms.values()):
+        worst = max(exact_terms, key=lambda k: float(weights[k]) * exact_terms[k])
+        raise InfeasibleError(_infeasible_message(worst, exact_terms, rho_exact, objective, epoch))
+    return net.float(), report
+
+
+def _infeasible_message(worst: str, terms: dict[str, float], rho: float, obj: TubeObjective,
+                        epochs: int) -> str:
+    detail = {
+        "robustness": f"the tube's worst-case robustness stays at {rho:+.4f}, below the required "
+                      f"{obj.delta - obj.eta_hat:+.4f} (short by {terms['robustness']:.4f})",
+        "speed": f"the centre speed exceeds L_c = {obj.l_c:g} (mean excess {terms['speed']:.4f} m/s)",
+        "radius_rate": f"|dr/dt| exceeds L_r = {obj.l_r:g} (mean excess {terms['radius_rate']:.4f})",
+        "start": f"the initial state is not inside the tube at t = 0 by {terms['start']:.4f}",
+        "radius": f"the radius leaves its bounds (mean excess {terms['radius']:.4f})",
+    }[worst]
+    return (f"specification cannot be achieved within the declared limits: {detail}; the loss "
+            f"stopped improving after {epochs} epochs (term '{worst}' stays positive). Relax the "
+            "task or raise the limits (tube.L_c, tube.L_r), or give training more epochs.")
