@@ -40,6 +40,7 @@ def _dense_check(net: TubeNet, t_lo: np.ndarray, t_hi: np.ndarray, per_cell: int
         c, r, dc, dr = evaluate(net, t)
 
         def inside(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+            """All of x within [lo, hi] up to the reference round-off."""
             tol = REF_TOL * (1.0 + np.abs(x))
             return bool(np.all(x >= lo - tol) and np.all(x <= hi + tol))
 

@@ -44,7 +44,8 @@ def test_round_trip_matches_torch(tmp_path: Path, activation: str) -> None:
     """onnxruntime reproduces the network to 1e-5 for batches of 1, 7 and 1000."""
     net = _net(activation, depth=3)
     path = tmp_path / "verified.onnx"
-    export_onnx(net, path, {"signal_names": "x,y,z"}, np.linspace(0, T_FINAL, 50), 1e-5)
+    worst = export_onnx(net, path, {"signal_names": "x,y,z"}, np.linspace(0, T_FINAL, 50), 1e-5)
+    assert 0.0 < worst <= 1e-5
     model = TubeModel(path)
     rng = np.random.default_rng(0)
     for n in (1, 7, 1000):

@@ -83,6 +83,7 @@ def net_params(net: TubeNet | NetParams) -> NetParams:
         raise ValueError(f"unknown activation {net.activation!r}")
 
     def arr(x: torch.Tensor) -> np.ndarray:
+        """A float64 numpy copy of a tensor."""
         return x.detach().cpu().to(torch.float64).numpy().copy()
 
     hidden = tuple((arr(layer.weight), arr(layer.bias)) for layer in net.hidden)

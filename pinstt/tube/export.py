@@ -35,16 +35,19 @@ OUTPUT_NAMES = ("c", "r", "dc", "dr")
 def _graph(net: TubeNet) -> onnx.ModelProto:
     """Build the ONNX model of ``net`` (weights rounded once from float64 to float32)."""
     def w64(x: torch.Tensor) -> np.ndarray:
+        """A float64 numpy view of a parameter."""
         return x.detach().cpu().to(torch.float64).numpy()
 
     inits: list[onnx.TensorProto] = []
     nodes: list[onnx.NodeProto] = []
 
     def const(name: str, value: np.ndarray | float) -> str:
+        """Add a float32 initializer; return its name."""
         inits.append(numpy_helper.from_array(np.asarray(value, dtype=np.float32), name))
         return name
 
     def node(op: str, inputs: list[str], output: str, **attrs: object) -> str:
+        """Add a one-output node; return the output name."""
         nodes.append(helper.make_node(op, inputs, [output], name=f"{op}_{output}", **attrs))
         return output
 
@@ -84,9 +87,9 @@ def _graph(net: TubeNet) -> onnx.ModelProto:
                       const("br", head_b[d])], "zr")
     dzr = node("MatMul", [dh, "wr"], "dzr")
     # softplus(z) = relu(z) + log(1 + exp(-|z|)): no overflow for any z
-    tail = node("Log", [node("Add", ["one", node("Exp", [node("Neg", [node("Abs", [zr], "abs_zr")],
-                                                             "neg_abs_zr")], "exp_zr")],
-                             "one_exp_zr")], "log_zr")
+    neg_abs = node("Neg", [node("Abs", [zr], "abs_zr")], "neg_abs_zr")
+    tail = node("Log", [node("Add", ["one", node("Exp", [neg_abs], "exp_zr")], "one_exp_zr")],
+                "log_zr")
     sp = node("Add", [node("Relu", [zr], "relu_zr"), tail], "softplus_zr")
     node("Add", [const("r_floor", net.r_floor),
                  node("Mul", [const("r_scale", net.r_scale), sp], "r_scaled")], "r")
