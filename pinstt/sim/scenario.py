@@ -48,32 +48,47 @@ def make_plant(system_cfg: Mapping[str, Any], scenario_cfg: Mapping[str, Any] | 
     return build(system_cfg, scenario_cfg)
 
 
+def _raw_p_v(controller_cfg: Mapping[str, Any], dim: int) -> Any:
+    """p_v as written: a scalar stays a scalar (the paper's feas1 arithmetic uses it as ||p_v||)."""
+    value = controller_cfg.get("p_v")
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return params.vector(controller_cfg, "p_v", dim, "controller")
+
+
 def feasibility(plant: Plant, controller_cfg: Mapping[str, Any],
                 lipschitz: tuple[float, float] | None, observed: tuple[float, float],
                 psi: Any = None) -> dict[str, Any]:
     """feas1 / feas2 of a double-integrator run, as JSON (other plants: not applicable).
 
-    feas1 uses the declared (L_c, L_r) if given, else the tube's observed rates on the grid.
+    ``feas1``/``feas2`` are the paper's conditions as printed (a scalar p_v counts as ||p_v||);
+    ``feas1_strict``/``feas2_strict`` are what the proof needs: ||p_v|| over every axis of the
+    per-axis funnel, and the bounds scaled by Psi(1). feas1 uses the declared (L_c, L_r) if
+    given, else the tube's rates observed on the grid.
     """
     if not isinstance(plant, DoubleIntegrator):
         return {"applicable": False}
     dim = plant.input_dim
-    p_v = params.vector(controller_cfg, "p_v", dim, "controller")
+    p_vec = params.vector(controller_cfg, "p_v", dim, "controller")
     dist = plant.disturbance
     lc, lr = lipschitz if lipschitz is not None else observed
     vbar = params.number(controller_cfg, "v_bar", "controller",
                          default=float(plant.velocity_limit.min()))
     out: dict[str, Any] = {"applicable": True, "lipschitz_source":
                            "declared" if lipschitz is not None else "observed on the grid"}
-    feas1 = check_velocity(vbar, lc, lr, p_v, psi=psi, d_bar=dist.position_bound)
-    out["feas1"] = {"passed": feas1.passed, "margin": feas1.margin, **feas1.detail}
-    if "a_r_bar" in controller_cfg:
-        feas2 = check_input(plant.input_limit, p_v=p_v,
-                            q_v=params.vector(controller_cfg, "q_v", dim, "controller"),
-                            mu_v=params.vector(controller_cfg, "mu_v", dim, "controller"),
-                            a_r_bar=params.vector(controller_cfg, "a_r_bar", dim, "controller"),
-                            w_bar=dist.bound, psi=psi)
-        out["feas2"] = {"passed": feas2.passed, "margin": feas2.margin, **feas2.detail}
+    forms = {"": (_raw_p_v(controller_cfg, dim), None), "_strict": (p_vec, psi)}
+    for suffix, (p_v, form_psi) in forms.items():
+        feas1 = check_velocity(vbar, lc, lr, p_v, psi=form_psi, d_bar=dist.position_bound)
+        out["feas1" + suffix] = {"passed": feas1.passed, "margin": feas1.margin, **feas1.detail}
+        if "a_r_bar" in controller_cfg:
+            feas2 = check_input(
+                plant.input_limit, p_v=p_vec,
+                q_v=params.vector(controller_cfg, "q_v", dim, "controller"),
+                mu_v=params.vector(controller_cfg, "mu_v", dim, "controller"),
+                a_r_bar=params.vector(controller_cfg, "a_r_bar", dim, "controller"),
+                w_bar=dist.bound, psi=form_psi)
+            out["feas2" + suffix] = {"passed": feas2.passed, "margin": feas2.margin,
+                                     **feas2.detail}
     return out
 
 
