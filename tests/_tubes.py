@@ -49,3 +49,11 @@ def planar_tube() -> AnalyticTube:
         return np.stack([0.06 + 0 * t, 0.05 * np.cos(0.1 * t)], axis=-1)
 
     return AnalyticTube(c, dc, lambda t: 0.2 + 0 * t, lambda t: 0 * t, 2, 30.0)
+
+
+#: The quadrotor case's system and controller sections (paper Sec. 5.2).
+QUAD_SYSTEM = {"model": "double_integrator", "dim": 3, "velocity_limit": 2.0,
+               "acceleration_limit": 4.0, "initial_state": [1, 1, 1],
+               "initial_velocity": [0, 0, 0]}
+QUAD_CONTROLLER = {"psi": {"kind": "tanh_cubic", "gain": 5}, "p_v": 0.4, "q_v": 0.002,
+                   "mu_v": 2.0, "a_r_bar": 2.5}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _tubes import AnalyticTube, planar_tube, quadrotor_tube
+from _tubes import QUAD_CONTROLLER, QUAD_SYSTEM, AnalyticTube, planar_tube, quadrotor_tube
 
 from pinstt.control.feasibility import check_input, check_velocity
 from pinstt.control.psi import make_psi
@@ -15,10 +15,8 @@ from pinstt.systems.base import Plant, TubeSample
 from pinstt.systems.double_integrator import DoubleIntegrator
 from pinstt.systems.disturbance import disturbance_from_config
 
-SYSTEM = {"model": "double_integrator", "dim": 3, "velocity_limit": 2.0,
-          "acceleration_limit": 4.0, "initial_state": [1, 1, 1], "initial_velocity": [0, 0, 0]}
-CONTROLLER = {"psi": {"kind": "tanh_cubic", "gain": 5}, "p_v": 0.4, "q_v": 0.002, "mu_v": 2.0,
-              "a_r_bar": 2.5}
+SYSTEM = QUAD_SYSTEM
+CONTROLLER = QUAD_CONTROLLER
 #: 0.6 satisfies feas2 with abar_r = 2.5 (needs <= 4 tanh(5) - 0.796 - 2.5 = 0.7036).
 BOUND = 0.6
 
