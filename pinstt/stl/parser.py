@@ -82,36 +82,75 @@ def _describe_expected(expected: set[str]) -> str:
             words.append(name)
     words = sorted(set(words))
     statement_words = {f"'{w}'" for w in ("signal", "agents", "horizon", "const", "region", "spec")}
-    if set(words) - statement_words:
-        words = [w for w in words if w not in statement_words]
+    if set(words) - statement_words - {"end of file"}:
+        words = [w for w in words if w not in statement_words and w != "end of file"]
+    elif set(words) & statement_words:
+        words = ["the end of the statement (a new declaration or the end of file)"]
     if len(words) > 12:
         words = words[:12] + ["..."]
     return ", ".join(words)
 
 
+def _acceptable(exc: UnexpectedInput) -> set[str]:
+    """Terminals the parser would accept at the error (exact, from the interactive parser)."""
+    accepts = getattr(exc, "accepts", None)
+    if accepts:
+        return set(accepts)
+    parser = getattr(exc, "interactive_parser", None)
+    if parser is not None:
+        try:
+            return set(parser.accepts())
+        except Exception:  # pragma: no cover - fall back to the parse table's guess
+            pass
+    return set(getattr(exc, "expected", None) or getattr(exc, "allowed", None) or ())
+
+
+def _previous_token(exc: UnexpectedInput) -> Token | None:
+    """The last token the parser shifted before the error, if known."""
+    state = getattr(exc, "state", None)
+    stack = getattr(state, "value_stack", None) or []
+    return stack[-1] if stack and isinstance(stack[-1], Token) else None
+
+
+def _hint(exc: UnexpectedInput, token: str | None, expected: set[str]) -> str:
+    """A short explanation for the common mistakes the bare expected-set does not make clear."""
+    prev = _previous_token(exc)
+    if expected == {"LSQB"} and prev is not None and str(prev) in _OPERATOR_WORDS:
+        op = str(prev)
+        return (f" ('{op}' is the {_OPERATOR_WORDS[op]} operator and needs an interval, e.g. "
+                f"{op}[0,5]; a region cannot be named '{op}')")
+    if expected == {"LSQB"} and prev is not None and str(prev) in ("eventually", "always", "until"):
+        return f" ('{prev}' needs an interval, e.g. {prev}[0,5])"
+    if token in ("<->", "iff"):
+        return " ('<->' does not chain; add parentheses, e.g. (a <-> b) <-> c)"
+    if token in ("U", "until"):
+        return " ('U' does not chain; add parentheses, e.g. (a U[0,1] b) U[0,1] c)"
+    return ""
+
+
 def _syntax_error(exc: UnexpectedInput, text: str, filename: str) -> SpecError:
     line, column = getattr(exc, "line", None), getattr(exc, "column", None)
+    expected_set = _acceptable(exc)
     if isinstance(exc, UnexpectedEOF) or (isinstance(exc, UnexpectedToken) and exc.token.type == "$END"):
-        expected = _describe_expected(set(exc.expected))
         lines = text.splitlines() or [""]
         line = len(lines)
         column = len(lines[-1]) + 1
-        msg = f"unexpected end of file; expected {expected}"
+        msg = (f"unexpected end of file; expected {_describe_expected(expected_set)}"
+               + _hint(exc, None, expected_set))
     elif isinstance(exc, UnexpectedToken):
         tok = exc.token
-        expected_set = set(exc.expected)
         if expected_set == {"NAME"} and str(tok) in RESERVED:
             hint = (f" (it is the {_OPERATOR_WORDS[str(tok)]} operator; e.g. 'Green' instead of 'G')"
                     if str(tok) in _OPERATOR_WORDS else "")
             msg = f"'{tok}' is a reserved word and cannot be used as a name here{hint}"
         else:
-            msg = f"unexpected '{tok}'; expected {_describe_expected(expected_set)}"
+            msg = (f"unexpected '{tok}'; expected {_describe_expected(expected_set)}"
+                   + _hint(exc, str(tok), expected_set))
     elif isinstance(exc, UnexpectedCharacters):
         ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else "?"
-        allowed = getattr(exc, "allowed", None) or set()
         msg = f"unexpected character '{ch}'"
-        if allowed:
-            msg += f"; expected {_describe_expected(set(allowed))}"
+        if expected_set:
+            msg += f"; expected {_describe_expected(expected_set)}"
     else:  # pragma: no cover - other Lark errors
         msg = str(exc).splitlines()[0]
     return SpecError(msg, file=filename, line=line, column=column,
@@ -298,6 +337,12 @@ class _Builder:
                     raise self.error(tok, f"'{name}' is ambiguous with several agents; write "
                                           f"'{self.layout.agents[0]}.{name}'")
                 return {self.layout.components.index(name): 1.0}, 0.0
+            if name in self.regions:
+                raise self.error(tok, f"'{name}' is a region; a number is needed here")
+            if allow_signal and self.layout and not self.layout.agents:
+                raise self.error(tok, f"unknown name '{name}'"
+                                 + self._known("components", self.layout.components)
+                                 + self._known("constants", self.consts))
             raise self.error(tok, f"unknown name '{name}'" + self._known("constants", self.consts))
         if kind == "component":
             agent, comp = map(str, ch)

@@ -9,9 +9,9 @@ _IFF, _IMPLIES, _OR, _AND, _UNTIL, _UNARY, _ATOM = range(7)
 
 
 def num(x: float) -> str:
-    """Shortest text that reads back as exactly ``x``."""
+    """Shortest text that reads back as exactly ``x`` (``20`` for 20.0)."""
     text = repr(float(x))
-    return text
+    return text[:-2] if text.endswith(".0") else text
 
 
 def _vec(v: tuple[float, ...]) -> str:
@@ -49,6 +49,11 @@ def _level(f: ir.Formula) -> int:
     return _ATOM
 
 
+def _is_distance(f: ir.Relative) -> bool:
+    """A relative position in a ball at the origin is a distance bound (``dist(a, b) <= r``)."""
+    return isinstance(f.region, ir.Ball) and not any(f.region.center)
+
+
 class _Printer:
     def __init__(self, layout: ir.SignalLayout, regions: dict[str, ir.Shape]) -> None:
         self.layout, self.regions = layout, regions
@@ -58,8 +63,9 @@ class _Printer:
         return f"({text})" if _level(f) < level else text
 
     def shape_ref(self, name: str | None, shape: ir.Shape) -> str:
-        if name is not None and self.regions.get(name) == shape:
-            return name
+        if name is not None:
+            # a membership keeps its own spelling: the declared name, else the inline shape
+            return name if self.regions.get(name) == shape else format_shape(shape, self.layout)
         for declared, s in self.regions.items():
             if s == shape:
                 return declared
@@ -70,7 +76,7 @@ class _Printer:
         parts: list[str] = []
         for idx, w in f.weights:
             sign = "-" if w < 0 else "+"
-            term = f"{num(abs(w))}*{names[idx]}"
+            term = names[idx] if abs(w) == 1.0 else f"{num(abs(w))}*{names[idx]}"
             parts.append(term if not parts and sign == "+" else f"{sign} {term}" if parts else f"-{term}")
         if f.offset:
             parts.append(f"{'-' if f.offset < 0 else '+'} {num(abs(f.offset))}")
@@ -84,6 +90,10 @@ class _Printer:
         if isinstance(f, ir.InRegion):
             ref = self.shape_ref(f.name, f.region)
             return ref if f.agent is None else f"{f.agent} in {ref}"
+        if isinstance(f, ir.Relative) and _is_distance(f):
+            return f"dist({f.agent}, {f.other}) <= {num(f.region.radius)}"
+        if isinstance(f, ir.Not) and isinstance(f.arg, ir.Relative) and _is_distance(f.arg):
+            return f"dist({f.arg.agent}, {f.arg.other}) >= {num(f.arg.region.radius)}"
         if isinstance(f, ir.Relative):
             return f"rel({f.agent}, {f.other}) in {self.shape_ref(None, f.region)}"
         if isinstance(f, ir.Bearing):
@@ -91,6 +101,8 @@ class _Printer:
         if isinstance(f, ir.Linear):
             return self.linear(f)
         if isinstance(f, ir.Not):
+            if isinstance(f.arg, ir.Relative) or (isinstance(f.arg, ir.InRegion) and f.arg.agent):
+                return f"!({self.fmt(f.arg)})"  # `!a1 in O` parses the same but reads badly
             return "!" + self.at(f.arg, _UNARY)
         if isinstance(f, ir.And):
             return " & ".join(self.at(a, _UNTIL) for a in f.args)
