@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -120,18 +122,39 @@ def test_config_errors() -> None:
         from_config({"model": "quadrotor"})
     with pytest.raises(ConfigError, match="inverse kinematics"):
         from_config({"initial_state": [2.0, 0.0, 0.5]})
+    with pytest.raises(ConfigError, match="torque_limit"):
+        from_config({"torque_limit": [1.0] * 6})
     with pytest.raises(ConfigError, match="controller"):
         scenario_plant("nominal").make_controller({"v_bar": 0.5, "gain": 1})
 
 
-def test_targets_reachable_inside_joint_limits() -> None:
-    """Every target ball's extreme points have IK solutions inside the FR3 limits."""
+def _assert_reachable(balls: list[tuple[tuple[float, ...], float]]) -> None:
+    """Each ball's centre and extreme points have IK solutions 0.5 rad inside the FR3 limits."""
     kin = PandaKinematics()
     q_s = kin.inverse_kinematics(np.asarray(START))
-    for centre, radius in SEQUENTIAL_REACH_TARGETS.values():
-        for d in np.vstack([np.eye(3), -np.eye(3)]):
+    for centre, radius in balls:
+        for d in np.vstack([np.zeros(3), np.eye(3), -np.eye(3)]):
             q = kin.inverse_kinematics(np.asarray(centre) + radius * d, q_s)
             assert np.all(q > kin.q_lower + 0.5) and np.all(q < kin.q_upper - 0.5)
+
+
+def test_targets_reachable_inside_joint_limits() -> None:
+    """The module's sequential-reach balls are reachable with joint-limit margin."""
+    _assert_reachable(list(SEQUENTIAL_REACH_TARGETS.values()))
+
+
+def test_spec_regions_reachable() -> None:
+    """Every ball region of specs/franka.stl is reachable with joint-limit margin."""
+    spec_path = Path(__file__).resolve().parents[1] / "specs" / "franka.stl"
+    if not spec_path.is_file():
+        pytest.skip("specs/franka.stl not written yet")
+    from pinstt.stl import ir
+    from pinstt.stl.parser import parse_file
+
+    balls = [(s.center, s.radius) for _, shape in parse_file(spec_path).regions
+             for s in ir.shapes_of(shape) if isinstance(s, ir.Ball)]
+    assert balls
+    _assert_reachable(balls)
 
 
 def test_torque_bounded_by_construction() -> None:

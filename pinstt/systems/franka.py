@@ -35,14 +35,14 @@ FR3_Q_LOWER = np.array([-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.
 FR3_Q_UPPER = np.array([2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159])
 #: Reflected rotor inertia per joint (kg m^2), as in MuJoCo Menagerie's FR3 model.
 DEFAULT_ARMATURE = 0.1
-#: Task-space balls (centre (3,) m, radius m) for the paper's sequential reach task (Sec. 5.3):
-#: every point of every ball, and the straight segments S-T1-T2-T3-T1-S, have IK solutions at
-#: least 0.68 rad inside the FR3 joint limits, with the smallest Jacobian singular value >= 0.27 m.
+#: Task-space balls (centre (3,) m, radius m) of the paper's sequential reach task (Sec. 5.3),
+#: as in specs/franka.stl. Checked: every ball's centre and its six extreme points have IK
+#: solutions >= 0.59 rad inside the FR3 joint limits, smallest Jacobian singular value >= 0.27 m.
 SEQUENTIAL_REACH_TARGETS: dict[str, tuple[tuple[float, float, float], float]] = {
-    "S": ((0.40, 0.00, 0.45), 0.05),
-    "T1": ((0.50, 0.25, 0.35), 0.05),
-    "T2": ((0.55, 0.00, 0.55), 0.05),
-    "T3": ((0.50, -0.25, 0.35), 0.05),
+    "S": ((0.30, 0.00, 0.50), 0.08),
+    "T1": ((0.45, 0.25, 0.45), 0.08),
+    "T2": ((0.55, -0.10, 0.35), 0.08),
+    "T3": ((0.45, -0.30, 0.50), 0.08),
 }
 EE_FRAME = "panda_hand_tcp"
 FLANGE_FRAME = "panda_link8"
@@ -169,7 +169,8 @@ class PandaKinematics:
 
 
 ARM_SCENARIO_KEYS = {"payload_mass", "payload_offset", "damping"}
-SYSTEM_KEYS = {"model", "initial_state", "initial_joints", "substeps", "integrator", "armature"}
+SYSTEM_KEYS = {"model", "initial_state", "initial_joints", "substeps", "integrator", "armature",
+               "torque_limit", "velocity_limit", "workspace", "disturbance_bound"}
 
 #: The three scenarios of the paper's Sec. 5.3, as ``scenarios.<name>:`` config dicts. The
 #: force ``bound`` is per axis (N) like every other disturbance, so ||f|| <= sqrt(3) bound.
@@ -226,6 +227,8 @@ class FrankaArm:
     integrator: ``"euler"`` (semi-implicit) or ``"rk4"``; gravity compensation and the force
         are re-evaluated at every substep (the robot side runs faster than the controller).
     armature: reflected rotor inertia per joint (kg m^2), in both the true and nominal model.
+    torque_limit, velocity_limit: (7,) bounds taubar (N m) and qdot_bar (rad/s) the controller
+        must respect (default the paper's FR3 values); never enforced by clipping, only logged.
     name: scenario name, for descriptions.
     """
 
@@ -237,6 +240,7 @@ class FrankaArm:
                  payload_mass: float = 0.0, payload_offset: Any = (0.0, 0.0, 0.05),
                  damping: float = 0.0, force: Disturbance | None = None, substeps: int = 1,
                  integrator: str = "euler", armature: float | np.ndarray = DEFAULT_ARMATURE,
+                 torque_limit: Any = TAU_BAR, velocity_limit: Any = QDOT_BAR,
                  name: str = "nominal") -> None:
         """Load the models, solve the start posture; call :meth:`reset` before stepping."""
         self.pin = import_pinocchio()
@@ -250,6 +254,11 @@ class FrankaArm:
         if offset.shape != (3,):
             raise ConfigError(f"scenario.payload_offset: expected 3 numbers, got {payload_offset!r}")
         self.integrator, self.substeps, self.name = integrator, substeps, name
+        self._tau_bar = np.broadcast_to(np.asarray(torque_limit, dtype=float), (N_JOINTS,)).copy()
+        self._qdot_bar = np.broadcast_to(np.asarray(velocity_limit, dtype=float),
+                                         (N_JOINTS,)).copy()
+        if not (np.all(self._tau_bar > 0) and np.all(self._qdot_bar > 0)):
+            raise ConfigError("system.torque_limit and system.velocity_limit must be > 0")
         self.payload_mass, self.payload_offset = float(payload_mass), offset
         self.damping = float(damping)
         self.force = force if force is not None else Disturbance(3)
@@ -267,12 +276,12 @@ class FrankaArm:
     @property
     def input_limit(self) -> np.ndarray:
         """(7,) torque bound taubar (N m)."""
-        return TAU_BAR.copy()
+        return self._tau_bar.copy()
 
     @property
     def velocity_limit(self) -> np.ndarray:
         """(7,) joint speed bound (rad/s)."""
-        return np.full(N_JOINTS, QDOT_BAR)
+        return self._qdot_bar.copy()
 
     def reset(self, rollouts: int) -> None:
         """R copies at rest at ``q0``; fresh force realisations; a fresh violation log."""
@@ -351,7 +360,7 @@ class FrankaArm:
 
     def _record(self, u: np.ndarray) -> None:
         """Note torque-limit violations of the command u (R, 7)."""
-        ratio = np.abs(u) / TAU_BAR
+        ratio = np.abs(u) / self._tau_bar
         log = self.log
         log.per_joint_tau_ratio = np.maximum(log.per_joint_tau_ratio, ratio.max(axis=0))
         log.max_tau_ratio = max(log.max_tau_ratio, float(ratio.max()))
@@ -363,7 +372,7 @@ class FrankaArm:
         log = self.log
         speed = np.abs(self.dq)
         log.max_qdot = max(log.max_qdot, float(speed.max()))
-        log.qdot_violations += int(np.count_nonzero(speed > QDOT_BAR))
+        log.qdot_violations += int(np.count_nonzero(speed > self._qdot_bar))
         outside = (self.q < self.kin.q_lower) | (self.q > self.kin.q_upper)
         log.q_violations += int(np.count_nonzero(outside))
 
@@ -383,7 +392,7 @@ class FrankaArm:
         """JSON-able model, limits, scenario, and the limit violations seen so far."""
         return {"model": "franka", "urdf": "example-robot-data panda (7 arm joints, fingers locked)",
                 "end_effector": EE_FRAME, "signal_dim": 3, "input_dim": N_JOINTS,
-                "input_limit": TAU_BAR.tolist(), "velocity_limit": [QDOT_BAR] * N_JOINTS,
+                "input_limit": self._tau_bar.tolist(), "velocity_limit": self._qdot_bar.tolist(),
                 "joint_lower": self.kin.q_lower.tolist(), "joint_upper": self.kin.q_upper.tolist(),
                 "armature": self.nominal.armature.tolist(), "initial_joints": self.q0.tolist(),
                 "integrator": self.integrator, "substeps": self.substeps,
@@ -401,7 +410,8 @@ def from_config(system_cfg: Mapping[str, Any],
     ``system.initial_state`` is the (3,) end-effector start (solved by IK) and
     ``system.initial_joints`` a (7,) posture (takes precedence); ``scenario`` holds the force
     disturbance keys of :mod:`disturbance` (N per axis at the end-effector) and
-    ``payload_mass``, ``payload_offset``, ``damping``.
+    ``payload_mass``, ``payload_offset``, ``damping``. ``workspace`` and ``disturbance_bound``
+    are read by other stages and ignored here.
     """
     params.check_keys(system_cfg, SYSTEM_KEYS, "system")
     if system_cfg.get("model", "franka") != "franka":
@@ -419,6 +429,9 @@ def from_config(system_cfg: Mapping[str, Any],
         kwargs["payload_offset"] = params.vector(arm, "payload_offset", 3, "scenario")
     if "damping" in arm:
         kwargs["damping"] = params.number(arm, "damping", "scenario", nonnegative=True)
+    for key in ("torque_limit", "velocity_limit"):
+        if key in system_cfg:
+            kwargs[key] = params.vector(system_cfg, key, N_JOINTS, "system", positive=True)
     if "armature" in system_cfg:
         kwargs["armature"] = params.vector(system_cfg, "armature", N_JOINTS, "system",
                                            nonnegative=True)
