@@ -45,6 +45,7 @@ class TrainReport:
     eta_hat: float
     lipschitz: float
     history: list[dict[str, float]] = field(default_factory=list)
+    snapshots: list[dict[str, Any]] = field(default_factory=list)
 
 
 def initial_state(spec: ir.Spec, case: CaseConfig) -> np.ndarray:
@@ -76,7 +77,8 @@ def build_network(spec: ir.Spec, case: CaseConfig) -> TubeNet:
     tube = case.tube
     x0 = initial_state(spec, case)
     net = TubeNet(spec.layout.dim, spec.horizon, width=tube["width"], depth=tube["depth"],
-                  activation=tube["activation"], r_floor=tube["r_min"], c_offset=x0.tolist(),
+                  activation=tube["activation"],
+                  r_floor=tube["r_min"] + 2 * tube["float_tolerance"], c_offset=x0.tolist(),
                   c_scale=workspace_scale(spec, x0).tolist(), r_scale=1.0)
     with torch.no_grad():
         net.head.weight.mul_(0.01)
@@ -84,6 +86,31 @@ def build_network(spec: ir.Spec, case: CaseConfig) -> TubeNet:
         r0 = max(2.0 * tube["r_min"], 4.0 * tube["start_margin"], 0.1)
         net.head.bias[-1] = math.log(math.expm1(r0))  # softplus^-1: r(t) ~ r_min + r0
     return net
+
+
+def start_fraction(case: CaseConfig, dim: int) -> float:
+    """Largest e_x(0) = ||x0 - c(0)|| / r(0) (with 20 % slack) for which the Stage I reference
+    velocity keeps the initial velocity error inside the funnel: |v0_i| + Psi(e) vbar_i < p_v,i
+    (Theorem 4.1's ``|e_v(0)| < p_v``). 1.0 for models without a velocity-level funnel."""
+    from pinstt.config import per_axis
+    from pinstt.control.psi import make_psi
+
+    system, ctrl = case.system, case.controller
+    if system["model"] == "franka" or "velocity_limit" not in system:
+        return 0.9
+    vbar = np.asarray(per_axis(system["velocity_limit"], dim, "system.velocity_limit", case.path))
+    p_v = np.asarray(per_axis(ctrl["p_v"], dim, "controller.p_v", case.path))
+    v0 = np.abs(np.asarray(system.get("initial_velocity", [0.0] * dim), dtype=float))
+    psi = make_psi(ctrl.get("psi"))
+    allowed = float(np.min((p_v - v0) / vbar))
+    if allowed <= 0:
+        raise ConfigError(f"{case.path}: key 'system.initial_velocity' {v0.tolist()} already "
+                          f"exceeds the funnel width controller.p_v = {p_v.tolist()}")
+    lo, hi = 0.0, 1.0
+    for _ in range(60):  # Psi is increasing on [0, 1]
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if float(psi(np.array(mid))) < 0.8 * allowed else (lo, mid)
+    return lo
 
 
 def theorem_lipschitz(spec: ir.Spec, case: CaseConfig, eps: float, r_bar: float) -> float:
@@ -111,6 +138,7 @@ class TubeObjective:
         self.inflate = (self.l_c + self.l_r) * coll.spacing / 2  # the verifier's inflation
         self.delta = float(tube["delta"])
         self.start_margin = float(tube["start_margin"])
+        self.start_fraction = start_fraction(case, spec.layout.dim)
         self.r_min = float(tube["r_min"])
         self.r_max = tube.get("r_max")
         self.mode = tube["robustness"]
@@ -148,7 +176,8 @@ class TubeObjective:
             "robustness": torch.relu(self.delta - self.eta_hat - rho).sum(),
             "speed": torch.relu(speed - self.speed_limit).mean(),
             "radius_rate": torch.relu(dr.abs() - self.rate_limit).mean(),
-            "start": torch.relu(torch.linalg.norm(self.x0 - c[0]) - r[0] + self.start_margin),
+            "start": torch.relu(torch.linalg.norm(self.x0 - c[0]) - self.start_fraction * r[0]
+                                + self.start_margin),
         }
         if self.r_max is not None:
             terms["radius"] = terms["radius"] + torch.relu(r - float(self.r_max)).mean()
@@ -183,7 +212,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     # metres apart, and log-sum-exp only mixes terms within a few temperatures of each other
     temperature = float(settings["soft_temperature"]) * float(np.max(net.c_scale.numpy()))
     decay = float(settings["soft_decay"])
-    best, stall, history = math.inf, 0, []
+    best, stall, history, snapshots = math.inf, 0, [], []
     max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])
     epoch = 0
     exact_terms: dict[str, float] = {}
@@ -203,6 +232,8 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         rho_exact = float(rho_e.detach())
         total = sum(float(weights[k]) * v for k, v in exact_terms.items())
         history.append({"epoch": epoch, "loss": total, "robustness": rho_exact, **exact_terms})
+        if epoch % SNAPSHOT_EVERY == 1:
+            snapshots.append(_snapshot(net, epoch))
         if progress and (epoch % 25 == 0 or epoch == 1):
             _progress(epoch, exact_terms, rho_exact, stream)
         if total == 0.0:
@@ -219,11 +250,26 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     if progress:
         _progress(epoch, exact_terms, rho_exact, stream)
         stream.write("\n")
-    report = TrainReport(epoch, seconds, exact_terms, rho_exact, objective.eta_hat, lip, history)
+    snapshots.append(_snapshot(net, epoch))
+    report = TrainReport(epoch, seconds, exact_terms, rho_exact, objective.eta_hat, lip, history,
+                         snapshots)
     if any(v > 0 for v in exact_terms.values()):
         worst = max(exact_terms, key=lambda k: float(weights[k]) * exact_terms[k])
-        raise InfeasibleError(_infeasible_message(worst, exact_terms, rho_exact, objective, epoch))
-    return net.float(), report
+        error = InfeasibleError(_infeasible_message(worst, exact_terms, rho_exact, objective, epoch))
+        error.report = report  # type: ignore[attr-defined]
+        raise error
+    return net, report
+
+
+SNAPSHOT_EVERY = 50
+
+
+def _snapshot(net: TubeNet, epoch: int, points: int = 101) -> dict[str, Any]:
+    """The tube at ``points`` times, for the training log."""
+    with torch.no_grad():
+        t = torch.linspace(0.0, net.t_final, points, dtype=net.c_scale.dtype)
+        c, r, _, _ = net(t)
+    return {"epoch": epoch, "t": t.tolist(), "c": c.tolist(), "r": r.tolist()}
 
 
 def _infeasible_message(worst: str, terms: dict[str, float], rho: float, obj: TubeObjective,

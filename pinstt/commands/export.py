@@ -1,0 +1,60 @@
+"""`pinstt export`: write verified.onnx for a tube whose certificate passed and matches it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from pinstt.artifacts import input_hash, make_meta, read_json, sha256_file
+from pinstt.errors import ArtifactError, CertificateError
+from pinstt.tube.export import export_onnx
+from pinstt.tube.store import load_tube
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--tube", required=True, type=Path, help="tube.pt")
+    parser.add_argument("--certificate", required=True, type=Path, help="certificate.json")
+    parser.add_argument("-o", "--output", required=True, type=Path, help="verified.onnx")
+
+
+def run(args: argparse.Namespace) -> int:
+    cert = read_json(args.certificate, "certificate")
+    if not cert.get("passed"):
+        failed = [c["name"] for c in cert.get("checks", []) if not c.get("passed")]
+        raise CertificateError(f"{args.certificate}: certificate did not pass (failed: "
+                               f"{', '.join(failed) or 'unknown'}); refusing to export")
+    tube_hash = sha256_file(args.tube)
+    if cert.get("tube_sha256") != tube_hash:
+        raise ArtifactError(f"{args.certificate}: certifies a different tube than {args.tube} "
+                            "(sha256 mismatch); rerun 'pinstt verify' on this tube")
+    net, tube_meta = load_tube(args.tube)
+    spec_hash = input_hash(cert["meta"], "spec")
+    if input_hash(tube_meta, "spec") != spec_hash:
+        raise ArtifactError(f"{args.tube} and {args.certificate} were made from different specs")
+    spec_path = Path(cert["meta"]["inputs"]["spec"]["path"])
+    signal_names = ""
+    if spec_path.exists() and sha256_file(spec_path) == spec_hash:
+        from pinstt.stl import parse_file
+
+        signal_names = ",".join(parse_file(spec_path).layout.names())
+    meta = make_meta("onnx", {"tube": args.tube, "certificate": args.certificate},
+                     seed=tube_meta.get("seed"))
+    metadata = {
+        "pinstt_meta": json.dumps(meta),
+        "spec_sha256": spec_hash or "",
+        "certificate_sha256": sha256_file(args.certificate),
+        "tube_sha256": tube_hash,
+        "L_c": repr(cert["L_c"]), "L_r": repr(cert["L_r"]),
+        "horizon": repr(cert["horizon"]),
+        "signal_names": signal_names,
+        "format_version": str(meta["format_version"]),
+        "pinstt_version": meta["pinstt_version"],
+    }
+    grid = np.arange(0.0, cert["horizon"] + 1e-9, cert["grid_spacing"])
+    worst = export_onnx(net, args.output, metadata, grid, tolerance=float(cert["tolerance"]))
+    print(f"{args.output}: exported; onnxruntime matches the certified tube to {worst:.2e} "
+          f"(tolerance {cert['tolerance']:g})")
+    return 0

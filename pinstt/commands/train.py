@@ -1,0 +1,74 @@
+"""`pinstt train`: train the tube network of a case -> tube.pt (+ an MCAP training log)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from pinstt.artifacts import input_hash, make_meta, sha256_file
+from pinstt.commands.common import add_case_argument, case_inputs, load_case_and_spec
+from pinstt.errors import ArtifactError, InfeasibleError
+from pinstt.tube.collocation import read_collocation
+from pinstt.tube.store import save_tube
+from pinstt.tube.train import TrainReport, train
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_case_argument(parser)
+    parser.add_argument("--collocation", required=True, type=Path, help="collocation.npz")
+    parser.add_argument("-o", "--output", required=True, type=Path, help="tube.pt to write")
+    parser.add_argument("--log", type=Path, help="MCAP training log (default: beside the output)")
+    parser.add_argument("--seed", type=int, help="override training.seed")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
+
+
+def check_upstream(meta: dict[str, Any], path: Path, inputs: dict[str, Path]) -> None:
+    """Refuse an upstream artifact made from different spec/case files than the current ones."""
+    for name, current in inputs.items():
+        recorded = input_hash(meta, name)
+        if recorded is not None and recorded != sha256_file(current):
+            raise ArtifactError(f"{path}: was made from a different {name} ({current} changed "
+                                f"since); rebuild it (e.g. rerun snakemake)")
+
+
+def write_training_log(path: Path, report: TrainReport, meta: dict[str, Any]) -> None:
+    """Loss terms and worst robustness per epoch, tube snapshots, as an MCAP log."""
+    from pinstt.sim.mcap_log import McapLog
+
+    with McapLog(path, metadata=meta) as log:
+        for row in report.history:
+            log.write("/train/loss", row["epoch"] * 1e-3, row)
+        for snap in report.snapshots:
+            log.write("/train/tube", snap["epoch"] * 1e-3, snap)
+
+
+def run(args: argparse.Namespace) -> int:
+    case, spec = load_case_and_spec(args.case)
+    if args.seed is not None:
+        case.training["seed"] = args.seed
+    coll, coll_meta = read_collocation(args.collocation)
+    inputs = case_inputs(case)
+    check_upstream(coll_meta, args.collocation, inputs)
+    log_path = args.log or args.output.with_suffix(".train.mcap")
+    seed = int(case.training["seed"])
+    try:
+        net, report = train(spec, case, coll, progress=not args.quiet)
+    except InfeasibleError as exc:
+        report = getattr(exc, "report", None)
+        if report is not None:
+            meta = make_meta("log", {**inputs, "collocation": args.collocation}, seed=seed,
+                             stage="train", outcome="infeasible")
+            write_training_log(log_path, report, meta)
+        raise
+    meta = make_meta("tube", {**inputs, "collocation": args.collocation}, seed=seed,
+                     epochs=report.epochs, train_seconds=round(report.seconds, 3),
+                     robustness_lower_bound=report.robustness, eta_hat=report.eta_hat,
+                     robustness_mode=case.tube["robustness"], terms=report.terms)
+    save_tube(args.output, net, meta)
+    write_training_log(log_path, report, make_meta("log", {"tube": args.output}, seed=seed,
+                                                    stage="train", outcome="trained"))
+    print(f"{args.output}: trained in {report.epochs} epochs ({report.seconds:.2f} s); "
+          f"worst-case robustness lower bound {report.robustness:+.4f}", file=sys.stdout)
+    return 0
