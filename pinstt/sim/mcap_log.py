@@ -291,6 +291,9 @@ class McapLog:
             raise RuntimeError(f"{self.path}: log is not open")
         try:
             self._writer.finish()
+        except BaseException:  # cannot even finish: leave no temporary file behind
+            self._tmp.unlink(missing_ok=True)
+            raise
         finally:
             self._stream.close()
             self._writer = self._stream = None

@@ -36,7 +36,8 @@ class TubeSample:
 class Measurement:
     """What a plant lets a controller see: position ``x`` (R, m) and velocity ``v`` (R, m) in
     signal space, plus plant-specific arrays in ``extra`` (e.g. ``q``, ``dq`` (R, 7) and
-    ``jacobian`` (R, m, 7) for an arm)."""
+    ``jacobian`` (R, m, 7) for an arm). When ``extra`` has ``dq`` (R, p), the closed loop
+    compares it, not v, with the plant's ``velocity_limit``."""
 
     x: np.ndarray
     v: np.ndarray
