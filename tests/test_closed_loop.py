@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from _tubes import QUAD_CONTROLLER, QUAD_SYSTEM, AnalyticTube, planar_tube, quadrotor_tube
@@ -174,3 +176,23 @@ def test_controller_sees_only_tube_and_measurement() -> None:
     ctl = plant.make_controller(CONTROLLER)
     out = ctl(TubeSample(0.0, np.ones(3), 0.5, np.zeros(3), 0.0), plant.measure())
     np.testing.assert_array_equal(out.u, np.zeros((1, 3)))
+
+
+@pytest.mark.parametrize("scenario", ["nominal", "random", "worst_case"])
+def test_run_scenario_takes_the_case_files_sections(scenario: str) -> None:
+    from pinstt.config import load_case
+
+    case = load_case(Path(__file__).resolve().parents[1] / "specs" / "quadrotor.yaml")
+    res = run_scenario(quadrotor_tube(), case.system, case.controller, case.scenarios[scenario],
+                       t_final=4.0, dt=case.simulation["dt"], rollouts=2,
+                       lipschitz=(case.tube["L_c"], case.tube["L_r"]))
+    assert res.x.shape == (401, 2, 3) and res.summary["tube"]["exits"] == 0
+    assert res.summary["feasibility"]["feas2"]["passed"]
+
+
+def test_scenario_bound_defaults_to_system_disturbance_bound() -> None:
+    plant = make_plant({**SYSTEM, "disturbance_bound": 0.25}, {"disturbance": "worst_case"})
+    assert plant.disturbance.bound.tolist() == [0.25] * 3
+    ma = make_plant({"model": "multi_agent", "velocity_limit": 0.5, "acceleration_limit": 1.0,
+                     "initial_state": [[0, 0], [1, 0], [2, 0]]}, None)
+    assert (ma.groups, ma.agent_dim, ma.signal_dim) == (3, 2, 6)

@@ -236,7 +236,7 @@ def _unrolled_single(psi: Callable[[float], float], vbar: float, taubar: list[fl
 
 
 #: keys a ``controller:`` config section may hold (a_r_bar is read by the feasibility check).
-CONTROLLER_KEYS = {"psi", "p_v", "q_v", "mu_v", "a_r_bar", "v_bar", "agent_radius"}
+CONTROLLER_KEYS = {"psi", "p_v", "q_v", "mu_v", "a_r_bar", "velocity_limit", "agent_radius"}
 
 
 def funnel_from_config(cfg: Mapping[str, Any], dim: int) -> Funnel:
@@ -250,14 +250,16 @@ def controller_from_config(cfg: Mapping[str, Any], *, velocity_limit: np.ndarray
                            input_limit: np.ndarray, groups: int = 1) -> TwoStageController:
     """TwoStageController from a ``controller:`` dict and the plant's (p,) limits.
 
-    Stage I uses ``v_bar`` if given, else the smallest per-axis velocity limit (so that
-    ||v_r|| <= vbar respects every axis).
+    Stage I's vbar is the smallest entry of ``controller.velocity_limit`` if given, else of
+    the plant's per-axis velocity limit (so that ||v_r|| <= vbar respects every axis).
     """
     params.check_keys(cfg, CONTROLLER_KEYS, "controller")
     input_limit = np.asarray(input_limit, dtype=float)
     velocity_limit = np.asarray(velocity_limit, dtype=float)
     funnel = funnel_from_config(cfg, input_limit.shape[0])
-    vbar = params.number(cfg, "v_bar", "controller", default=float(np.min(velocity_limit)),
-                         positive=True)
+    if "velocity_limit" in cfg:
+        velocity_limit = params.vector(cfg, "velocity_limit", velocity_limit.shape[0],
+                                       "controller", positive=True)
+    vbar = float(np.min(velocity_limit))
     return TwoStageController(make_psi(cfg.get("psi")), vbar, input_limit, funnel, groups=groups,
                               agent_radius=cfg.get("agent_radius", "shared"))

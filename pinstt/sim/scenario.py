@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from pinstt.control import params
+from pinstt.control.controller import TwoStageController
 from pinstt.control.feasibility import check_input, check_velocity
 from pinstt.errors import ConfigError
 from pinstt.sim.closed_loop import RobustnessFn, SimulationResult, simulate
@@ -56,37 +57,32 @@ def _raw_p_v(controller_cfg: Mapping[str, Any], dim: int) -> Any:
     return params.vector(controller_cfg, "p_v", dim, "controller")
 
 
-def feasibility(plant: Plant, controller_cfg: Mapping[str, Any],
-                lipschitz: tuple[float, float] | None, observed: tuple[float, float],
-                psi: Any = None) -> dict[str, Any]:
-    """feas1 / feas2 of a double-integrator run, as JSON (other plants: not applicable).
+def feasibility(plant: Plant, controller: Any, controller_cfg: Mapping[str, Any],
+                lipschitz: tuple[float, float] | None,
+                observed: tuple[float, float]) -> dict[str, Any]:
+    """feas1 / feas2 of a double-integrator run with its two-stage controller, as JSON.
 
     ``feas1``/``feas2`` are the paper's conditions as printed (a scalar p_v counts as ||p_v||);
     ``feas1_strict``/``feas2_strict`` are what the proof needs: ||p_v|| over every axis of the
     per-axis funnel, and the bounds scaled by Psi(1). feas1 uses the declared (L_c, L_r) if
-    given, else the tube's rates observed on the grid.
+    given, else the tube's rates observed on the grid. Other plants: not applicable here.
     """
-    if not isinstance(plant, DoubleIntegrator):
+    if not (isinstance(plant, DoubleIntegrator) and isinstance(controller, TwoStageController)):
         return {"applicable": False}
-    dim = plant.input_dim
-    p_vec = params.vector(controller_cfg, "p_v", dim, "controller")
-    dist = plant.disturbance
+    funnel, dist = controller.funnel, plant.disturbance
     lc, lr = lipschitz if lipschitz is not None else observed
-    vbar = params.number(controller_cfg, "v_bar", "controller",
-                         default=float(plant.velocity_limit.min()))
     out: dict[str, Any] = {"applicable": True, "lipschitz_source":
                            "declared" if lipschitz is not None else "observed on the grid"}
-    forms = {"": (_raw_p_v(controller_cfg, dim), None), "_strict": (p_vec, psi)}
-    for suffix, (p_v, form_psi) in forms.items():
-        feas1 = check_velocity(vbar, lc, lr, p_v, psi=form_psi, d_bar=dist.position_bound)
+    a_r_bar = (params.vector(controller_cfg, "a_r_bar", funnel.dim, "controller")
+               if "a_r_bar" in controller_cfg else None)
+    forms = {"": (_raw_p_v(controller_cfg, funnel.dim), None),
+             "_strict": (funnel.p_v, controller.psi)}
+    for suffix, (p_v, psi) in forms.items():
+        feas1 = check_velocity(controller.vbar, lc, lr, p_v, psi=psi, d_bar=dist.position_bound)
         out["feas1" + suffix] = {"passed": feas1.passed, "margin": feas1.margin, **feas1.detail}
-        if "a_r_bar" in controller_cfg:
-            feas2 = check_input(
-                plant.input_limit, p_v=p_vec,
-                q_v=params.vector(controller_cfg, "q_v", dim, "controller"),
-                mu_v=params.vector(controller_cfg, "mu_v", dim, "controller"),
-                a_r_bar=params.vector(controller_cfg, "a_r_bar", dim, "controller"),
-                w_bar=dist.bound, psi=form_psi)
+        if a_r_bar is not None:
+            feas2 = check_input(controller.taubar, p_v=funnel.p_v, q_v=funnel.q_v,
+                                mu_v=funnel.mu_v, a_r_bar=a_r_bar, w_bar=dist.bound, psi=psi)
             out["feas2" + suffix] = {"passed": feas2.passed, "margin": feas2.margin,
                                      **feas2.detail}
     return out
@@ -130,8 +126,7 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
     result.regions = regions_for_scene
     tube_stats = result.summary["tube"]
     result.summary["feasibility"] = feasibility(
-        plant, controller_cfg, lipschitz,
-        (tube_stats["max_center_rate"], tube_stats["max_radius_rate"]),
-        psi=getattr(controller, "psi", None))
+        plant, controller, controller_cfg, lipschitz,
+        (tube_stats["max_center_rate"], tube_stats["max_radius_rate"]))
     result.summary["scenario"] = dict(scenario_cfg or {"disturbance": "none"})
     return result

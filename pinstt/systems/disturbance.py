@@ -131,8 +131,12 @@ class WorstCaseDisturbance(Disturbance):
 
 
 def disturbance_from_config(cfg: Mapping[str, Any] | None, dim: int, groups: int = 1,
-                            where: str = "scenario") -> Disturbance:
-    """Disturbance from a scenario dict ``{disturbance: none|random|worst_case, bound: ..., ...}``."""
+                            where: str = "scenario", *, default_bound: Any = None) -> Disturbance:
+    """Disturbance from a scenario dict ``{disturbance: none|random|worst_case, bound: ..., ...}``.
+
+    ``default_bound`` (e.g. the case's ``system.disturbance_bound``) is used where the scenario
+    gives no ``bound``.
+    """
     cfg = cfg or {}
     params.check_keys(cfg, DISTURBANCE_KEYS, where)
     kind = cfg.get("disturbance", "none")
@@ -141,6 +145,8 @@ def disturbance_from_config(cfg: Mapping[str, Any] | None, dim: int, groups: int
     if kind not in ("random", "worst_case"):
         raise ConfigError(f"{where}.disturbance: unknown kind {kind!r} "
                           f"(known: none, random, worst_case)")
+    if "bound" not in cfg and default_bound is not None:
+        cfg = {**cfg, "bound": default_bound}
     bound = params.vector(cfg, "bound", dim, where, nonnegative=True)
     position_bound = params.number(cfg, "position_bound", where, default=0.0, nonnegative=True)
     if kind == "worst_case":

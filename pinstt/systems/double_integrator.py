@@ -18,8 +18,10 @@ from pinstt.errors import ConfigError
 from pinstt.systems.base import Measurement, TubeSample
 from pinstt.systems.disturbance import Disturbance, disturbance_from_config
 
+#: ``system:`` keys read here; ``disturbance_bound`` is the scenarios' default bound (and the
+#: verifier's wbar), ``workspace`` is for other stages.
 SYSTEM_KEYS = {"model", "dim", "velocity_limit", "acceleration_limit", "initial_state",
-               "initial_velocity"}
+               "initial_velocity", "disturbance_bound", "workspace"}
 
 
 class DoubleIntegrator:
@@ -116,9 +118,9 @@ def read_limits_and_start(cfg: Mapping[str, Any], dim: int) -> dict[str, np.ndar
     }
 
 
-def _positive_int(cfg: Mapping[str, Any], key: str) -> int:
-    """A positive integer ``system.<key>``."""
-    value = cfg.get(key)
+def _positive_int(cfg: Mapping[str, Any], key: str, default: Any = None) -> int:
+    """A positive integer ``system.<key>`` (``default`` if absent)."""
+    value = cfg.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ConfigError(f"system.{key}: expected a positive integer, got {value!r}")
     return value
@@ -126,8 +128,14 @@ def _positive_int(cfg: Mapping[str, Any], key: str) -> int:
 
 def from_config(system_cfg: Mapping[str, Any],
                 scenario_cfg: Mapping[str, Any] | None = None) -> DoubleIntegrator:
-    """A double integrator from ``system:`` and one ``scenarios.<name>:`` dict."""
+    """A double integrator from ``system:`` and one ``scenarios.<name>:`` dict.
+
+    ``dim`` defaults to the length of ``initial_state``.
+    """
     params.check_keys(system_cfg, SYSTEM_KEYS, "system")
-    dim = _positive_int(system_cfg, "dim")
+    start = system_cfg.get("initial_state")
+    dim = _positive_int(system_cfg, "dim",
+                        len(start) if isinstance(start, (list, tuple)) else None)
     limits = read_limits_and_start(system_cfg, dim)
-    return DoubleIntegrator(dim, disturbance=disturbance_from_config(scenario_cfg, dim), **limits)
+    return DoubleIntegrator(dim, disturbance=disturbance_from_config(
+        scenario_cfg, dim, default_bound=system_cfg.get("disturbance_bound")), **limits)

@@ -19,7 +19,7 @@ from pinstt.systems.double_integrator import DoubleIntegrator, _positive_int, \
     read_limits_and_start
 
 SYSTEM_KEYS = {"model", "agents", "dim", "velocity_limit", "acceleration_limit", "initial_state",
-               "initial_velocity"}
+               "initial_velocity", "disturbance_bound", "workspace"}
 
 
 class MultiAgentDoubleIntegrator(DoubleIntegrator):
@@ -57,14 +57,19 @@ def from_config(system_cfg: Mapping[str, Any],
                 scenario_cfg: Mapping[str, Any] | None = None) -> MultiAgentDoubleIntegrator:
     """K agents from ``system: {model: multi_agent, agents: K, dim: d, ...}`` and a scenario.
 
-    ``initial_state`` is a list of K positions (or one flat list of K d numbers); limits are
+    ``initial_state`` is a list of K positions (or one flat list of K d numbers, then
+    ``agents`` and ``dim`` are needed); K and d default to the nested list's shape. Limits are
     scalars, per-axis lists of d (shared by all agents) or of K d.
     """
     params.check_keys(system_cfg, SYSTEM_KEYS, "system")
-    agents = _positive_int(system_cfg, "agents")
-    agent_dim = _positive_int(system_cfg, "dim")
+    start = system_cfg.get("initial_state")
+    nested = isinstance(start, (list, tuple)) and bool(start) and all(
+        isinstance(p, (list, tuple)) for p in start)
+    agents = _positive_int(system_cfg, "agents", len(start) if nested else None)
+    agent_dim = _positive_int(system_cfg, "dim", len(start[0]) if nested else None)
     dim = agents * agent_dim
     limits = read_limits_and_start(_per_agent(system_cfg, agents, agent_dim), dim)
     return MultiAgentDoubleIntegrator(
-        agents, agent_dim, disturbance=disturbance_from_config(scenario_cfg, dim, groups=agents),
+        agents, agent_dim, disturbance=disturbance_from_config(
+            scenario_cfg, dim, groups=agents, default_bound=system_cfg.get("disturbance_bound")),
         **limits)
