@@ -30,6 +30,17 @@ def number(cfg: Mapping[str, Any], key: str, where: str, *, default: Any = _MISS
     return float(value)
 
 
+def positive_int(cfg: Mapping[str, Any], key: str, where: str, *,
+                 default: Any = _MISSING) -> int:
+    """A positive integer ``cfg[key]`` (``default`` if absent)."""
+    value = cfg.get(key, default)
+    name = f"{where}.{key}" if where else key
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(f"{name}: expected a positive integer, got "
+                          f"{'nothing' if value is _MISSING else repr(value)}")
+    return value
+
+
 def vector(cfg: Mapping[str, Any], key: str, dim: int, where: str, *, default: Any = _MISSING,
            positive: bool = False, nonnegative: bool = False) -> np.ndarray:
     """``cfg[key]`` as a (dim,) float array: a scalar is broadcast, a list must have dim entries."""

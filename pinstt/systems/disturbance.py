@@ -154,9 +154,7 @@ def disturbance_from_config(cfg: Mapping[str, Any] | None, dim: int, groups: int
     seed = cfg.get("seed")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
         raise ConfigError(f"{where}.seed: expected an integer, got {seed!r}")
-    modes = cfg.get("modes", 3)
-    if isinstance(modes, bool) or not isinstance(modes, int) or modes < 1:
-        raise ConfigError(f"{where}.modes: expected a positive integer, got {modes!r}")
+    modes = params.positive_int(cfg, "modes", where, default=3)
     freq = cfg.get("frequency", [0.05, 1.0])
     if not (isinstance(freq, (list, tuple)) and len(freq) == 2
             and all(isinstance(f, (int, float)) and f > 0 for f in freq) and freq[0] <= freq[1]):

@@ -118,14 +118,6 @@ def read_limits_and_start(cfg: Mapping[str, Any], dim: int) -> dict[str, np.ndar
     }
 
 
-def _positive_int(cfg: Mapping[str, Any], key: str, default: Any = None) -> int:
-    """A positive integer ``system.<key>`` (``default`` if absent)."""
-    value = cfg.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ConfigError(f"system.{key}: expected a positive integer, got {value!r}")
-    return value
-
-
 def from_config(system_cfg: Mapping[str, Any],
                 scenario_cfg: Mapping[str, Any] | None = None) -> DoubleIntegrator:
     """A double integrator from ``system:`` and one ``scenarios.<name>:`` dict.
@@ -134,8 +126,8 @@ def from_config(system_cfg: Mapping[str, Any],
     """
     params.check_keys(system_cfg, SYSTEM_KEYS, "system")
     start = system_cfg.get("initial_state")
-    dim = _positive_int(system_cfg, "dim",
-                        len(start) if isinstance(start, (list, tuple)) else None)
+    dim = params.positive_int(system_cfg, "dim", "system",
+                              default=len(start) if isinstance(start, (list, tuple)) else None)
     limits = read_limits_and_start(system_cfg, dim)
     return DoubleIntegrator(dim, disturbance=disturbance_from_config(
         scenario_cfg, dim, default_bound=system_cfg.get("disturbance_bound")), **limits)

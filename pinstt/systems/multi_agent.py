@@ -15,8 +15,7 @@ import numpy as np
 
 from pinstt.control import params
 from pinstt.systems.disturbance import Disturbance, disturbance_from_config
-from pinstt.systems.double_integrator import DoubleIntegrator, _positive_int, \
-    read_limits_and_start
+from pinstt.systems.double_integrator import DoubleIntegrator, read_limits_and_start
 
 SYSTEM_KEYS = {"model", "agents", "dim", "velocity_limit", "acceleration_limit", "initial_state",
                "initial_velocity", "disturbance_bound", "workspace"}
@@ -65,8 +64,10 @@ def from_config(system_cfg: Mapping[str, Any],
     start = system_cfg.get("initial_state")
     nested = isinstance(start, (list, tuple)) and bool(start) and all(
         isinstance(p, (list, tuple)) for p in start)
-    agents = _positive_int(system_cfg, "agents", len(start) if nested else None)
-    agent_dim = _positive_int(system_cfg, "dim", len(start[0]) if nested else None)
+    agents = params.positive_int(system_cfg, "agents", "system",
+                                 default=len(start) if nested else None)
+    agent_dim = params.positive_int(system_cfg, "dim", "system",
+                                    default=len(start[0]) if nested else None)
     dim = agents * agent_dim
     limits = read_limits_and_start(_per_agent(system_cfg, agents, agent_dim), dim)
     return MultiAgentDoubleIntegrator(
