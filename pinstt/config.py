@@ -35,6 +35,7 @@ SCHEMA: dict[str, Any] = _obj({
     "description": {"type": "string"},
     "system": _obj({
         "model": {"enum": ["double_integrator", "multi_agent", "franka"]},
+        "dim": {"type": "integer", "minimum": 1},
         "velocity_limit": _VEC,
         "acceleration_limit": _VEC,
         "torque_limit": _VEC,

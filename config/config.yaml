@@ -1,0 +1,12 @@
+# Workflow settings (Snakemake). Case settings live in specs/<case>.yaml beside specs/<case>.stl.
+# `snakemake --cores 2` builds every case listed here; any other case with a spec and a
+# settings file can be built by naming its target, e.g. artifacts/mytask/verified.onnx.
+cases:
+  - quadrotor
+  - stlcg-1
+  - stlcg-2
+  - stlfrag-1
+  - stlfrag-2
+  - omnibot
+# extra arguments for `pinstt train` (e.g. "--quiet")
+train_args: "--quiet"

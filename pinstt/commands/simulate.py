@@ -1,0 +1,67 @@
+"""`pinstt simulate`: closed loop through verified.onnx -> sim/<scenario>.mcap + .json summary."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from pinstt.commands.common import add_case_argument, load_case_and_spec
+from pinstt.errors import ConfigError
+from pinstt.stl.semantics import robustness
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_case_argument(parser)
+    parser.add_argument("--tube", required=True, type=Path, help="verified.onnx")
+    parser.add_argument("--scenario", default="nominal", help="a key of the case's scenarios:")
+    parser.add_argument("-o", "--output", required=True, type=Path,
+                        help="MCAP log to write; the summary goes beside it as .json")
+    parser.add_argument("--rollouts", type=int, help="Monte Carlo rollouts (default: simulation.rollouts)")
+    parser.add_argument("--dt", type=float, help="control step in s (default: simulation.dt)")
+
+
+def system_settings(case, spec) -> dict:  # noqa: ANN001 - CaseConfig, Spec
+    """The ``system:`` keys the plant models read, with ``dim`` taken from the spec."""
+    system = dict(case.system)
+    system.pop("disturbance_bound", None)
+    system.pop("workspace", None)
+    if system["model"] == "franka":
+        return {k: v for k, v in system.items() if k in ("model", "initial_state", "initial_joints")}
+    system.setdefault("dim", spec.layout.agent_dim if system["model"] == "multi_agent" else spec.layout.dim)
+    return system
+
+
+def run(args: argparse.Namespace) -> int:
+    from pinstt.sim.closed_loop import write_simulation_log
+    from pinstt.sim.scenario import run_scenario
+    from pinstt.tube.model import TubeModel
+
+    case, spec = load_case_and_spec(args.case)
+    if args.scenario not in case.scenarios:
+        raise ConfigError(f"{case.path}: no scenario '{args.scenario}' (known: "
+                          f"{', '.join(case.scenarios)}); add it under 'scenarios:'")
+    tube = TubeModel(args.tube)
+    dt = float(args.dt or case.simulation["dt"])
+    rollouts = int(args.rollouts or case.simulation["rollouts"])
+    # robustness of the actual trajectory, sampled at the control step; the spec's interval
+    # bounds must be multiples of dt (true for the default 0.01 s and every shipped case)
+    def rho(traj: np.ndarray, step: float) -> float:
+        return float(robustness(spec, np.asarray(traj), step))
+
+    result = run_scenario(tube, system_settings(case, spec), case.controller,
+                          case.scenarios[args.scenario], t_final=spec.horizon, dt=dt,
+                          rollouts=rollouts, robustness_fn=rho, regions_for_scene=dict(spec.regions),
+                          lipschitz=(float(case.tube["L_c"]), float(case.tube["L_r"])))
+    mcap_path, summary_path = write_simulation_log(
+        result, args.output, inputs={"spec": case.spec_path, "case": case.path, "tube": args.tube},
+        seed=case.scenarios[args.scenario].get("seed"), extra_meta={"scenario": args.scenario,
+                                                                    "case": case.name})
+    summary = json.loads(Path(summary_path).read_text())
+    print(f"{mcap_path}: scenario '{args.scenario}', {rollouts} rollout(s)")
+    print(json.dumps({k: summary[k] for k in summary if k not in ("meta", "feasibility")},
+                     indent=2, default=str)[:3000], file=sys.stdout)
+    return 0

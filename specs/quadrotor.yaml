@@ -1,0 +1,28 @@
+# Quadrotor reach-avoid (paper Sec. 5.2): limits v 2 m/s, a 4 m/s^2 per axis, L_c 1, L_r 0.5,
+# funnel (0.4 - 0.002) e^{-2t} + 0.002, Psi = tanh(5 x^3), abar_r = 2.5.
+description: Quadrotor reach-avoid, paper Sec. 5.2
+spec: quadrotor.stl
+system:
+  model: double_integrator
+  velocity_limit: 2.0
+  acceleration_limit: 4.0
+  disturbance_bound: 0.5        # certified disturbance bound wbar (feas2 holds up to 0.70)
+  initial_state: [1, 1, 1]
+  initial_velocity: [0, 0, 0]
+tube:
+  L_c: 1.0
+  L_r: 0.5
+  r_min: 0.1
+  grid_spacing: 0.05
+  width: 32
+  depth: 2
+controller:
+  psi: {kind: tanh_cubic, gain: 5}
+  p_v: 0.4
+  q_v: 0.002
+  mu_v: 2.0
+  a_r_bar: 2.5
+scenarios:
+  nominal: {disturbance: none}
+  random: {disturbance: random, bound: 0.3, seed: 1}
+  worst_case: {disturbance: worst_case, bound: 0.5}

@@ -1,0 +1,25 @@
+# Benchmark stlcg-1 (paper Sec. 6, geometry of STLPlanning): start (-1, -1), workspace
+# [-1.5, 1.5]^2, input limit 0.75 per axis.
+description: Benchmark stlcg-1, paper Sec. 6
+spec: stlcg-1.stl
+system:
+  model: double_integrator
+  velocity_limit: 0.9
+  acceleration_limit: 0.75
+  disturbance_bound: 0.1
+  initial_state: [-1, -1]
+  initial_velocity: [0, 0]
+tube:
+  L_c: 0.5
+  L_r: 0.1
+  r_min: 0.05
+  grid_spacing: 0.05
+controller:
+  psi: {kind: tanh_cubic, gain: 5}
+  p_v: 0.2
+  q_v: 0.01
+  mu_v: 1.0
+  a_r_bar: 0.4
+scenarios:
+  nominal: {disturbance: none}
+  disturbed: {disturbance: random, bound: 0.1, seed: 1}

@@ -1,0 +1,39 @@
+# Online stages: closed-loop simulation through verified.onnx, and figures from its log.
+
+
+rule simulate:
+    input:
+        spec="specs/{case}.stl",
+        settings="specs/{case}.yaml",
+        tube="artifacts/{case}/verified.onnx",
+    output:
+        mcap="artifacts/{case}/sim/{scenario}.mcap",
+        summary="artifacts/{case}/sim/{scenario}.json",
+    params:
+        format=FORMAT_VERSIONS["simulation"],
+    log:
+        "artifacts/{case}/logs/simulate-{scenario}.log",
+    benchmark:
+        "artifacts/{case}/logs/simulate-{scenario}.benchmark.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    shell:
+        "pinstt simulate --case {input.settings} --tube {input.tube} --scenario {wildcards.scenario} "
+        "-o {output.mcap} 2>&1 | tee {log}"
+
+
+rule plot:
+    input:
+        "artifacts/{case}/sim/{scenario}.mcap",
+    output:
+        directory("artifacts/{case}/figures/{scenario}"),
+    log:
+        "artifacts/{case}/logs/plot-{scenario}.log",
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    shell:
+        "pinstt plot {input} -o {output} 2>&1 | tee {log}"

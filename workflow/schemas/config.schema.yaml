@@ -1,0 +1,10 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: pinstt workflow settings (config/config.yaml)
+type: object
+properties:
+  cases:
+    type: array
+    items: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
+  train_args: {type: string}
+required: [cases]
+additionalProperties: false
