@@ -163,7 +163,7 @@ def load_case(path: str | Path, *, overrides: dict[str, Any] | None = None) -> C
         lines = [f"{path}: key '{_key_path(e)}': {e.message}" for e in errors[:10]]
         raise ConfigError("invalid case settings\n" + "\n".join(lines))
     data = _merge(DEFAULTS, raw)
-    spec_path = (path.parent / data.get("spec", path.with_suffix(".stl").name)).resolve()
+    spec_path = path.parent / data.get("spec", path.with_suffix(".stl").name)
     case = CaseConfig(path=path, name=path.stem, spec_path=spec_path, data=data)
     _cross_checks(case)
     return case

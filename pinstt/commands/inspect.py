@@ -1,0 +1,89 @@
+"""`pinstt inspect ARTIFACT`: an artifact's metadata and its provenance chain back to the spec."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from pinstt.errors import ArtifactError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("artifact", type=Path)
+    parser.add_argument("--json", action="store_true", help="print the chain as JSON")
+
+
+def read_any_meta(path: Path) -> dict[str, Any]:
+    """The embedded provenance of any pinstt artifact, by file type."""
+    if not path.exists():
+        raise ArtifactError(f"{path}: no such artifact")
+    suffix = path.suffix
+    try:
+        if suffix == ".npz":
+            import numpy as np
+
+            with np.load(path, allow_pickle=False) as data:
+                return json.loads(str(data["meta"]))
+        if suffix == ".pt":
+            import torch
+
+            return json.loads(torch.load(path, map_location="cpu", weights_only=True)["meta_json"])
+        if suffix == ".json":
+            return json.loads(path.read_text())["meta"]
+        if suffix == ".onnx":
+            import onnx
+
+            props = {p.key: p.value for p in onnx.load(str(path), load_external_data=False).metadata_props}
+            return json.loads(props["pinstt_meta"])
+        if suffix == ".mcap":
+            from pinstt.sim.mcap_log import read_metadata
+
+            return read_metadata(path)
+    except (KeyError, ValueError, OSError, TypeError) as exc:
+        raise ArtifactError(f"{path}: no readable pinstt metadata ({exc})") from None
+    raise ArtifactError(f"{path}: unknown artifact type '{suffix}' (expected .npz, .pt, .json, "
+                        ".onnx or .mcap)")
+
+
+def chain(path: Path, depth: int = 0, seen: set[str] | None = None) -> list[dict[str, Any]]:
+    """This artifact's metadata, then each input's, recursively (spec and settings are leaves)."""
+    from pinstt.artifacts import sha256_file
+
+    seen = set() if seen is None else seen
+    meta = read_any_meta(path)
+    rows = [{"depth": depth, "path": str(path), "meta": meta}]
+    for name, entry in meta.get("inputs", {}).items():
+        src = Path(entry["path"])
+        key = f"{src}:{entry['sha256']}"
+        status = "missing" if not src.exists() else (
+            "matches" if sha256_file(src) == entry["sha256"] else "CHANGED since")
+        rows.append({"depth": depth + 1, "path": str(src), "input": name, "status": status,
+                     "sha256": entry["sha256"]})
+        if status == "matches" and key not in seen and src.suffix in (".npz", ".pt", ".json", ".onnx"):
+            seen.add(key)
+            rows.extend(chain(src, depth + 1, seen))
+    return rows
+
+
+def run(args: argparse.Namespace) -> int:
+    rows = chain(args.artifact)
+    if args.json:
+        print(json.dumps(rows, indent=2, default=str))
+        return 0
+    for row in rows:
+        pad = "  " * row["depth"]
+        if "meta" in row:
+            m = row["meta"]
+            extra = {k: v for k, v in m.items() if k not in ("inputs", "kind", "format_version",
+                                                            "pinstt_version", "created", "seed")}
+            print(f"{pad}{row['path']}: {m.get('kind')} v{m.get('format_version')} "
+                  f"(pinstt {m.get('pinstt_version')}, {m.get('created')}, seed {m.get('seed')})")
+            for k, v in extra.items():
+                text = json.dumps(v, default=str)
+                print(f"{pad}  {k}: {text[:100]}")
+        else:
+            print(f"{pad}<- {row['input']}: {row['path']} sha256 {row['sha256'][:12]}… "
+                  f"({row['status']})")
+    return 0
