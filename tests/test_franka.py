@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -110,6 +111,13 @@ def test_rk4_agrees_with_euler() -> None:
             arm.step(np.zeros((1, 7)), 0.01, 0.01 * k)
         ends.append(arm.q[0].copy())
     np.testing.assert_allclose(ends[0], ends[1], atol=2e-3)
+
+
+def test_missing_pinocchio_is_a_config_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without pinocchio the arm says what to install instead of raising ImportError."""
+    monkeypatch.setitem(sys.modules, "pinocchio", None)
+    with pytest.raises(ConfigError, match="pip install"):
+        scenario_plant("nominal")
 
 
 def test_config_errors() -> None:

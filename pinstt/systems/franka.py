@@ -6,7 +6,8 @@ joints is ``tau_cmd + g_nom(q) + J(q)^T f_ext - D qdot``, integrated on the *tru
 pinocchio's articulated-body algorithm (ABA). The true model may carry an unmodelled payload.
 The torque command is never clipped: any ``|tau_cmd_i| > taubar_i`` is recorded instead.
 
-Shapes: ``B`` rollouts, ``n = 7`` joints; ``q, qdot, tau: (B, 7)``, end-effector ``x: (B, 3)``.
+Shapes: ``R`` rollouts, 7 joints; ``q, qdot, tau: (R, 7)``, end-effector ``x: (R, 3)``.
+pinocchio is imported lazily (only when a model is built), so importing this module is cheap.
 """
 
 from __future__ import annotations
@@ -121,7 +122,7 @@ class PandaKinematics:
         self.q_upper = np.minimum(self.model.upperPositionLimit, FR3_Q_UPPER)
 
     def position(self, q: np.ndarray) -> np.ndarray:
-        """End-effector positions ``(B, 3)`` for joint angles ``q: (B, 7)``."""
+        """End-effector positions ``(R, 3)`` for joint angles ``q: (R, 7)`` or ``(7,)``."""
         q2 = np.atleast_2d(q)
         out = np.empty((q2.shape[0], 3))
         for b, qb in enumerate(q2):
@@ -130,7 +131,7 @@ class PandaKinematics:
         return out
 
     def position_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(x: (B, 3), J: (B, 3, 7))``: positions and world-frame linear Jacobians."""
+        """``(x: (R, 3), J: (R, 3, 7))``: positions and world-frame linear Jacobians."""
         q2 = np.atleast_2d(q)
         x = np.empty((q2.shape[0], 3))
         jac = np.empty((q2.shape[0], 3, N_JOINTS))
@@ -252,7 +253,8 @@ class FrankaArm:
             raise ConfigError("scenario.payload_mass and scenario.damping must be >= 0")
         offset = np.asarray(payload_offset, dtype=float)
         if offset.shape != (3,):
-            raise ConfigError(f"scenario.payload_offset: expected 3 numbers, got {payload_offset!r}")
+            raise ConfigError(f"scenario.payload_offset: expected 3 numbers, "
+                              f"got {payload_offset!r}")
         self.integrator, self.substeps, self.name = integrator, substeps, name
         self._tau_bar = np.broadcast_to(np.asarray(torque_limit, dtype=float), (N_JOINTS,)).copy()
         self._qdot_bar = np.broadcast_to(np.asarray(velocity_limit, dtype=float),
@@ -390,7 +392,8 @@ class FrankaArm:
 
     def describe(self) -> dict[str, Any]:
         """JSON-able model, limits, scenario, and the limit violations seen so far."""
-        return {"model": "franka", "urdf": "example-robot-data panda (7 arm joints, fingers locked)",
+        return {"model": "franka",
+                "urdf": "example-robot-data panda (7 arm joints, fingers locked)",
                 "end_effector": EE_FRAME, "signal_dim": 3, "input_dim": N_JOINTS,
                 "input_limit": self._tau_bar.tolist(), "velocity_limit": self._qdot_bar.tolist(),
                 "joint_lower": self.kin.q_lower.tolist(), "joint_upper": self.kin.q_upper.tolist(),
