@@ -287,8 +287,10 @@ class FrankaArm:
 
     def reset(self, rollouts: int) -> None:
         """R copies at rest at ``q0``; fresh force realisations; a fresh violation log."""
-        if isinstance(rollouts, bool) or not isinstance(rollouts, int) or rollouts < 1:
+        if isinstance(rollouts, bool) or not isinstance(rollouts, (int, np.integer)) \
+                or rollouts < 1:
             raise ConfigError(f"rollouts: must be a positive integer, got {rollouts!r}")
+        rollouts = int(rollouts)
         self.rollouts = rollouts
         self.q = np.tile(self.q0, (rollouts, 1))
         self.dq = np.zeros((rollouts, N_JOINTS))
