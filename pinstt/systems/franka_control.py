@@ -48,8 +48,9 @@ ARM_CONTROLLER_KEYS = {"psi", "p_v", "q_v", "mu_v", "a_r_bar", "v_bar", "speed_f
 
 def damped_pinv(jac: np.ndarray, damping: float) -> np.ndarray:
     """Damped least-squares inverse ``(R, 7, 3)`` of Jacobians ``jac: (R, 3, 7)``."""
-    jjt = np.einsum("rij,rkj->rik", jac, jac) + (damping * damping) * np.eye(jac.shape[1])
-    return np.einsum("rji,rjk->rik", jac, np.linalg.inv(jjt))
+    jac_t = np.swapaxes(jac, 1, 2)
+    jjt = jac @ jac_t + (damping * damping) * np.eye(jac.shape[1])
+    return jac_t @ np.linalg.inv(jjt)
 
 
 class FrankaTubeController:
@@ -111,12 +112,14 @@ class FrankaTubeController:
         """``(v_r: (R, 3), qdot_r: (R, 7))`` for x (R, 3), q (R, 7), jac (R, 3, 7), c (3,)."""
         v_r = reference_velocity(x, np.asarray(c, dtype=float), r, self.vbar, self.psi)
         jpinv = damped_pinv(jac, self.dls_damping)
-        qd = np.einsum("rij,rj->ri", jpinv, v_r)
         if self.nullspace_gain > 0.0:
             pull = np.clip(self.nullspace_gain * (self.q_rest - q),
                            -self.nullspace_speed, self.nullspace_speed)
-            proj = pull - np.einsum("rij,rjk,rk->ri", jpinv, jac, pull)
-            qd = qd + proj
+            # J^+ v_r + (I - J^+ J) pull = pull + J^+ (v_r - J pull)
+            task = v_r - (jac @ pull[:, :, None])[:, :, 0]
+            qd = pull + (jpinv @ task[:, :, None])[:, :, 0]
+        else:
+            qd = (jpinv @ v_r[:, :, None])[:, :, 0]
         peak = np.max(np.abs(qd) / self.qdot_r_cap, axis=1, keepdims=True)
         return v_r, qd / np.maximum(peak, 1.0)
 
