@@ -70,6 +70,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PinsttError as exc:
         print(f"pinstt {argv[0]}: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:  # output piped into `head` and closed early
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(f"pinstt {argv[0]}: interrupted; no artifact was written", file=sys.stderr)
         return 130

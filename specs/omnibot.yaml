@@ -23,7 +23,7 @@ training:
   learning_rate: 0.005
 controller:
   psi: {kind: tanh_cubic, gain: 5}
-  p_v: 0.05
+  p_v: 0.04
   q_v: 0.005
   mu_v: 0.5
   a_r_bar: 0.2

@@ -18,7 +18,8 @@ tube:
   depth: 2
 controller:
   psi: {kind: tanh_cubic, gain: 5}
-  p_v: 0.4
+  p_v: 0.28                     # per axis: ||p_v|| = 0.485 keeps feas1 (2 >= 1 + 0.5 + ||p_v||) true
+                                # on all three axes; the paper states 0.4 with a scalar reading
   q_v: 0.002
   mu_v: 2.0
   a_r_bar: 2.5

@@ -137,6 +137,13 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
         {"x0": x0.tolist(), "c0": c[0].tolist(), "r0": float(r[0])}))
     checks.extend(_controller_checks(case, spec, x0, c[0], float(r[0]), l_c, l_r))
 
+    from pinstt.tube.falsify import falsify
+
+    fals = falsify(net, spec, grid_spacing=spacing, l_c=l_c, l_r=l_r, r_min=r_d)
+    checks.append(CheckResult(
+        "falsification", "independent search (dense random in-tube signals, random times) finds "
+                         "no violation", not fals.violations, 0.0, fals.min_robustness,
+        fals.min_robustness, {}, fals.as_json()))
     paper = _paper_condition(spec, case, float(np.max(r)), spacing)
     return Verification(checks, paper, tol, spacing, inflation, cells, np.asarray(signal.lo), grid)
 
@@ -167,13 +174,15 @@ def _controller_checks(case: CaseConfig, spec: ir.Spec, x0: np.ndarray, c0: np.n
     out = [CheckResult("initial_velocity", "|e_v(0)| = |v(0) - v_r(0)| < p_v per axis",
                        margin_ev > 0, float(min(p_v)), float(np.max(ev)), margin_ev, {"t": 0.0},
                        {"e_v0": ev.tolist(), "p_v": p_v})]
-    scalar_p = ctrl["p_v"] if isinstance(ctrl["p_v"], (int, float)) else p_v
-    f1 = check_velocity(min(vbar), l_c, l_r, scalar_p)
-    out.append(CheckResult("feas1", "vbar >= L_c + L_r + ||p_v|| (eqn:feas1)", f1.passed,
-                           f1.detail["required"], f1.detail["available"], f1.margin, {}, f1.detail))
+    # strict forms: ||p_v|| over every axis of the per-axis funnel, and the bounds scaled by
+    # Psi(1), the fraction of vbar / taubar the controller reaches at an error's limit
+    f1 = check_velocity(min(vbar), l_c, l_r, p_v, psi=psi)
+    out.append(CheckResult("feas1", "Psi(1) vbar >= L_c + L_r + ||p_v|| (eqn:feas1, p_v per axis)",
+                           f1.passed, f1.detail["required"], f1.detail["available"], f1.margin, {},
+                           f1.detail))
     f2 = check_input(taubar, p_v=p_v, q_v=ctrl["q_v"], mu_v=ctrl["mu_v"],
-                     a_r_bar=ctrl["a_r_bar"], w_bar=wbar)
-    out.append(CheckResult("feas2", "taubar >= max|V_M| + wbar + mu_v (p_v - q_v) + abar_r "
+                     a_r_bar=ctrl["a_r_bar"], w_bar=wbar, psi=psi)
+    out.append(CheckResult("feas2", "Psi(1) taubar >= max|V_M| + wbar + mu_v (p_v - q_v) + abar_r "
                                     "(eqn:feas2, double integrator: m = 1, V_M = 0)",
                            f2.passed, float(max(f2.detail["required"])),
                            float(min(f2.detail["available"])), f2.margin, {}, f2.detail))
