@@ -41,7 +41,7 @@ def grid_spacing(bounds: Iterable[float]) -> float | None:
         if b == 0:
             continue
         frac = Fraction(b).limit_denominator(_MAX_DENOMINATOR)
-        if abs(float(frac) - b) > 1e-9 * max(1.0, abs(b)):
+        if abs(float(frac) - b) > 4 * math.ulp(b):  # not a simple fraction, e.g. sqrt(2)
             return None
         if gcd is None:
             gcd = frac

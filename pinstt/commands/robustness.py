@@ -128,11 +128,11 @@ def load_trajectory(path: Path, layout: ir.SignalLayout) -> tuple[np.ndarray, fl
         k = int(np.argmax(steps <= 0))
         raise _fail(path, f"time does not increase: t[{k}] = {t[k]:g}, t[{k + 1}] = {t[k + 1]:g}")
     tol = TIME_TOL * dt + 1e-12 * float(np.max(np.abs(t)))
-    off = np.abs(steps - dt)
-    if np.any(off > tol):
-        k = int(np.argmax(off))
-        raise _fail(path, f"time step is not uniform: t[{k + 1}] - t[{k}] = {steps[k]:.9g} s but the "
-                          f"mean step is {dt:.9g} s; resample on a uniform grid")
+    if np.any(np.abs(steps - dt) > tol):
+        differs = np.abs(steps - steps[0]) > 2 * tol
+        k = int(np.argmax(differs)) if differs.any() else int(np.argmax(np.abs(steps - dt)))
+        raise _fail(path, f"time step is not uniform: t[{k + 1}] - t[{k}] = {steps[k]:.9g} s but "
+                          f"t[1] - t[0] = {steps[0]:.9g} s; resample on a uniform grid")
     return t, dt, x
 
 

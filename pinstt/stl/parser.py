@@ -121,6 +121,9 @@ def _hint(exc: UnexpectedInput, token: str | None, expected: set[str]) -> str:
                 f"{op}[0,5]; a region cannot be named '{op}')")
     if expected == {"LSQB"} and prev is not None and str(prev) in ("eventually", "always", "until"):
         return f" ('{prev}' needs an interval, e.g. {prev}[0,5])"
+    if token == "[" and prev is not None and prev.type == "NAME":
+        return (f" ('{prev}' is not an operator; the temporal operators are F/eventually, "
+                "G/always and U/until)")
     if token in ("<->", "iff"):
         return " ('<->' does not chain; add parentheses, e.g. (a <-> b) <-> c)"
     if token in ("U", "until"):
