@@ -240,3 +240,17 @@ def test_quadrotor_spec_structure() -> None:
     assert isinstance(f, ir.Implies) and f.lhs == ir.InRegion("S", ir.Ball((1.0, 1.0, 1.0), 0.5))
     assert isinstance(f.rhs, ir.And) and len(f.rhs.args) == 3
     assert len(ir.shapes_of(s.region("O"))) == 4
+
+
+def test_doc_examples_parse() -> None:
+    doc = (SPECS.parent / "docs" / "spec-language.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in doc.split("```\n")[1::2]]
+    complete = [b for b in blocks if b.lstrip().startswith(("signal", "agents", "#"))
+                and b.count("spec ") == 1 and "..." not in b]
+    assert len(complete) >= 3
+    for block in complete:
+        parse(block, "<doc>")
+    # the documented examples are the spec files
+    by_text = {format_spec(parse(b)) for b in complete}
+    for case in ("quadrotor", "omnibot", "franka"):
+        assert format_spec(parse_file(SPECS / f"{case}.stl")) in by_text

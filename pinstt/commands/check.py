@@ -52,10 +52,12 @@ def grid_spacing(bounds: Iterable[float]) -> float | None:
 
 
 def _n(x: float) -> str:
+    """A number, short."""
     return f"{x:g}"
 
 
 def _v(xs: tuple[float, ...]) -> str:
+    """A vector, short."""
     return "[" + ", ".join(_n(x) for x in xs) + "]"
 
 

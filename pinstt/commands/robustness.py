@@ -38,6 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _fail(path: Path, message: str) -> TrajectoryError:
+    """A trajectory error naming the file."""
     return TrajectoryError(f"{path}: {message}")
 
 
@@ -137,6 +138,7 @@ def load_trajectory(path: Path, layout: ir.SignalLayout) -> tuple[np.ndarray, fl
 
 
 def _json_number(x: float) -> float | str:
+    """``x``, or ``"inf"`` / ``"-inf"`` (JSON has no infinities)."""
     return x if math.isfinite(x) else ("inf" if x > 0 else "-inf")
 
 
