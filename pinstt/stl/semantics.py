@@ -238,7 +238,9 @@ def robustness_signal(formula: ir.Formula, layout: ir.SignalLayout, x: Any, dt: 
     use :func:`robustness` for the checked value at t = 0.
     """
     like = x[..., 0]
-    return evaluate(formula, lambda p: predicate_values(ops, p, layout, x), PointAlgebra(ops), dt, like)
+    leaf_ops = getattr(ops, "leaf_ops", ops)  # smooth ops combine formulas, never predicates
+    return evaluate(formula, lambda p: predicate_values(leaf_ops, p, layout, x), PointAlgebra(ops),
+                    dt, like)
 
 
 def check_length(formula: ir.Formula, n_samples: int, dt: float) -> None:

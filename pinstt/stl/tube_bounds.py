@@ -105,7 +105,10 @@ def predicate_bounds(ops: Any, p: ir.Predicate, layout: ir.SignalLayout, c: Any,
 def _arcsin(ops: Any, x: Any) -> Any:
     import numpy as np
 
-    return np.arcsin(x) if ops is NUMPY else ops.torch.asin(x)
+    if ops is NUMPY:
+        return np.arcsin(x)
+    # torch is for training only: keep asin's gradient finite at 1 (the certificate uses numpy)
+    return ops.torch.asin(ops.torch.clamp(x, max=1.0 - 1e-7))
 
 
 def tube_robustness_signal(formula: ir.Formula, layout: ir.SignalLayout, c: Any, r: Any, dt: float,
@@ -115,7 +118,8 @@ def tube_robustness_signal(formula: ir.Formula, layout: ir.SignalLayout, c: Any,
         raise TrajectoryError(f"tube has {r.shape[-1]} radii per time but the spec has "
                               f"{layout.n_agents} agent(s)")
     like = Bounds(c[..., 0], c[..., 0])
-    return evaluate(formula, lambda p: predicate_bounds(ops, p, layout, c, r),
+    leaf_ops = getattr(ops, "leaf_ops", ops)  # smooth ops combine formulas, never predicates
+    return evaluate(formula, lambda p: predicate_bounds(leaf_ops, p, layout, c, r),
                     IntervalAlgebra(ops, closed_until), dt, like)
 
 

@@ -56,9 +56,12 @@ def falsify(net: TubeNet, spec: ir.Spec, *, grid_spacing: float, l_c: float, l_r
         for k in range(m):
             idx = (np.arange(t.size) // hold[k]) * hold[k]
             dirs[k] = dirs[k, idx]
+        # every agent anywhere in its own ball B(c_i(t), r(t)), mostly on its boundary
+        k_agents = spec.layout.n_agents
+        dirs = dirs.reshape(m, t.size, k_agents, n // k_agents)
         dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
-        frac = np.where(rng.random((m, 1, 1)) < 0.7, 1.0, rng.random((m, t.size, 1)))
-        x = c[None] + (frac * r[None, :, None]) * dirs
+        frac = np.where(rng.random((m, 1, 1, 1)) < 0.7, 1.0, rng.random((m, t.size, k_agents, 1)))
+        x = c[None] + ((frac * r[None, :, None, None]) * dirs).reshape(m, t.size, n)
         worst = min(worst, float(np.min(robustness(spec, x, dt))))
     times = rng.uniform(0.0, spec.horizon, size=20000)
     _, rr, dc, dr = evaluate(params, times)

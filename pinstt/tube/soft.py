@@ -21,6 +21,7 @@ class SoftTorchOps(TorchOps):
     def __init__(self, tau: float) -> None:
         super().__init__()
         self.tau = float(tau)
+        self.leaf_ops = TorchOps()  # predicate functions stay exact
 
     def _clip(self, x: Any) -> Any:
         return self.torch.clamp(x, -BIG, BIG)
@@ -40,14 +41,24 @@ class SoftTorchOps(TorchOps):
         return -self.reduce_max([-x for x in xs])
 
     def window_max(self, x: Any, a: int, b: int) -> Any:
+        """Windowed log-sum-exp in O(N) and numerically stable: blocks of the window's width
+        with prefix and suffix ``logcumsumexp`` (van Herk/Gil-Werman for sums of exponentials;
+        a window is the suffix of one block plus the prefix of the next)."""
+        torch = self.torch
         width = b - a + 1
-        shape = x.shape
+        if width == 1:
+            return self.shift(x, a, -BIG)
+        n = x.shape[-1]
+        blocks = -(-n // width) + 1
         z = self._clip(x) / self.tau
-        top = z.detach().amax()
-        e = self.torch.exp(z - top).reshape(-1, 1, shape[-1])
-        padded = self.F.pad(e, (0, width - 1), value=0.0)
-        s = self.F.avg_pool1d(padded, kernel_size=width, stride=1).reshape(shape) * width
-        y = self.tau * (self.torch.log(s + 1e-300) + top)
+        padded = self.F.pad(z, (0, blocks * width - n), value=-BIG / self.tau)
+        shaped = padded.reshape(*z.shape[:-1], blocks, width)
+        prefix = torch.logcumsumexp(shaped, dim=-1).reshape(*z.shape[:-1], blocks * width)
+        suffix = torch.logcumsumexp(shaped.flip(-1), dim=-1).flip(-1).reshape(prefix.shape)
+        k = torch.arange(n, device=x.device)
+        tail = prefix[..., k + width - 1]
+        tail = torch.where(k % width == 0, torch.full_like(tail, -BIG / self.tau), tail)
+        y = self.tau * torch.logaddexp(suffix[..., :n], tail)
         return self.shift(y, a, -BIG)
 
     def window_min(self, x: Any, a: int, b: int) -> Any:

@@ -71,9 +71,6 @@ def workspace_scale(spec: ir.Spec, x0: np.ndarray) -> np.ndarray:
 
 def build_network(spec: ir.Spec, case: CaseConfig) -> TubeNet:
     """A fresh tube network for ``spec`` whose centre starts at x0 with a radius containing it."""
-    if spec.layout.n_agents != 1:
-        raise ConfigError(f"{case.path}: multi-agent tubes are not supported by this pinstt yet "
-                          f"(the spec declares {spec.layout.n_agents} agents)")
     tube = case.tube
     x0 = initial_state(spec, case)
     net = TubeNet(spec.layout.dim, spec.horizon, width=tube["width"], depth=tube["depth"],
@@ -132,6 +129,7 @@ class TubeObjective:
         tube = case.tube
         self.t = torch.as_tensor(coll.t, dtype=dtype)
         self.x0 = torch.as_tensor(initial_state(spec, case), dtype=dtype)
+        self.agents, self.agent_dim = spec.layout.n_agents, spec.layout.agent_dim
         self.l_c, self.l_r = float(tube["L_c"]), float(tube["L_r"])
         keep = 1.0 - float(tube["rate_margin"])
         self.speed_limit, self.rate_limit = keep * self.l_c, keep * self.l_r
@@ -157,14 +155,20 @@ class TubeObjective:
         for goal in self.goals:
             spec = replace(self.spec, formula=goal)
             if self.mode == "interval":
-                rad = (r + self.inflate)[:, None]
+                rad = (r + self.inflate)[:, None].expand(-1, self.agents)
                 values.append(tube_robustness(spec, c, rad, self.coll.spacing, ops=ops).lo)
                 continue
-            signals = c[None] + r[None, :, None] * self.offsets[:, None, :]  # (M, N, n)
+            offsets = self.offsets.repeat(1, self.agents)  # every agent on the same sample
+            signals = c[None] + r[None, :, None] * offsets[:, None, :]  # (M, N, K n)
             rho = robustness(spec, signals, self.coll.spacing, ops=ops)
             values.append(rho.min() if temperature == 0
                           else -temperature * torch.logsumexp(-rho / temperature, 0))
         return torch.stack(values)
+
+    def start_distance(self, c0: torch.Tensor) -> torch.Tensor:
+        """Largest distance of an agent's initial position from its ball's centre at t = 0."""
+        gap = (self.x0 - c0).reshape(self.agents, self.agent_dim)
+        return torch.linalg.norm(gap, dim=-1).max()
 
     def terms(self, net: TubeNet, temperature: float) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
         """Hinge terms (each zero when satisfied) and the exact-or-soft robustness value."""
@@ -176,7 +180,7 @@ class TubeObjective:
             "robustness": torch.relu(self.delta - self.eta_hat - rho).sum(),
             "speed": torch.relu(speed - self.speed_limit).mean(),
             "radius_rate": torch.relu(dr.abs() - self.rate_limit).mean(),
-            "start": torch.relu(torch.linalg.norm(self.x0 - c[0]) - self.start_fraction * r[0]
+            "start": torch.relu(self.start_distance(c[0]) - self.start_fraction * r[0]
                                 + self.start_margin),
         }
         if self.r_max is not None:
@@ -196,7 +200,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     settings = case.training
     torch.set_num_threads(int(settings["threads"]))
     torch.manual_seed(int(settings["seed"]))
-    dtype = torch.float64
+    dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
     net = build_network(spec, case).to(dtype)
     objective = TubeObjective(spec, case, coll, dtype)
     if objective.mode == "sampled":
@@ -207,6 +211,9 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         lip = 0.0
     weights = settings["weights"]
     opt = torch.optim.Adam(net.parameters(), lr=float(settings["learning_rate"]))
+    # halve the step when the exact loss plateaus: hinges then settle at exactly zero
+    plateau = torch.optim.lr_scheduler.ReduceLROnPlateau(
+        opt, factor=0.5, patience=max(1, int(settings["patience"]) // 5), threshold=1e-3)
     t0 = time.perf_counter()
     # soft_temperature is relative to the workspace size: gaps between sub-formulas are
     # metres apart, and log-sum-exp only mixes terms within a few temperatures of each other
@@ -224,6 +231,12 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         terms, rho = objective.terms(net, soft)
         loss = sum(float(weights[k]) * v for k, v in terms.items())
         if soft:
+            # the exact loss decides when to stop; during the smooth phase check it only every
+            # few epochs, or when the smooth loss itself is already zero
+            if epoch % EXACT_EVERY and float(loss.detach()) > 0:
+                loss.backward()
+                opt.step()
+                continue
             with torch.no_grad():
                 exact, rho_e = objective.terms(net, 0.0)
         else:
@@ -232,17 +245,19 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         rho_exact = float(rho_e.detach())
         total = sum(float(weights[k]) * v for k, v in exact_terms.items())
         history.append({"epoch": epoch, "loss": total, "robustness": rho_exact, **exact_terms})
-        if epoch % SNAPSHOT_EVERY == 1:
+        if epoch % SNAPSHOT_EVERY < EXACT_EVERY and (not snapshots or snapshots[-1]["epoch"] < epoch - EXACT_EVERY):
             snapshots.append(_snapshot(net, epoch))
-        if progress and (epoch % 25 == 0 or epoch == 1):
+        if progress and epoch % 25 < EXACT_EVERY:
             _progress(epoch, exact_terms, rho_exact, stream)
         if total == 0.0:
             break
+        if not soft:
+            plateau.step(total)
         if total < best * (1 - 1e-3):
             best, stall = total, 0
-        else:
+        elif not soft:
             stall += 1
-            if stall >= patience and not soft:
+            if stall >= patience:
                 break
         loss.backward()
         opt.step()
@@ -262,6 +277,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
 
 
 SNAPSHOT_EVERY = 50
+EXACT_EVERY = 5
 
 
 def _snapshot(net: TubeNet, epoch: int, points: int = 101) -> dict[str, Any]:

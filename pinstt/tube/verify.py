@@ -111,7 +111,8 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
     grid = np.arange(n_steps + 1) * spacing
     c, r, dc, dr = evaluate(params, grid)
     inflation = (l_c + l_r) * spacing / 2
-    rad = (r + inflation + tol)[:, None]
+    agents, block = spec.layout.n_agents, spec.layout.agent_dim
+    rad = np.repeat((r + inflation + tol)[:, None], agents, axis=1)  # one ball per agent
     signal = tube_robustness_signal(spec.formula, spec.layout, c, rad, spacing, closed_until=True)
     lo0, hi0 = float(signal.lo[0]), float(signal.hi[0])
     parts = spec.formula.args if isinstance(spec.formula, ir.And) else (spec.formula,)
@@ -130,9 +131,10 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
         {"conjuncts": conjuncts}))
 
     x0 = initial_state(spec, case)
-    dist0 = float(np.linalg.norm(x0 - c[0]))
+    dist0 = float(np.max(np.linalg.norm((x0 - c[0]).reshape(agents, block), axis=-1)))
     checks.append(CheckResult(
-        "start", "x0 inside the tube at t = 0: ||x0 - c(0)|| < r(0)", dist0 < float(r[0]),
+        "start", "x0 inside the tube at t = 0: ||x0 - c(0)|| < r(0) (every agent)",
+        dist0 < float(r[0]),
         float(r[0]), dist0, float(r[0]) - dist0, {"t": 0.0},
         {"x0": x0.tolist(), "c0": c[0].tolist(), "r0": float(r[0])}))
     checks.extend(_controller_checks(case, spec, x0, c[0], float(r[0]), l_c, l_r))
