@@ -87,12 +87,29 @@ def input_hash(meta: Mapping[str, Any], name: str) -> str | None:
     return entry["sha256"] if entry else None
 
 
+def current_umask() -> int:
+    """The process's file-creation mask (read without changing it for longer than a call)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def file_mode() -> int:
+    """The mode a plain ``open(path, "w")`` would give a new file: ``0o666`` less the umask.
+
+    ``tempfile.mkstemp`` creates files readable by their owner only (0600); an artifact renamed
+    from such a file must get this mode instead, so it is as readable as any other output.
+    """
+    return 0o666 & ~current_umask()
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
 
     On any exception (KeyboardInterrupt included) the temporary file is removed and
-    ``path`` is left untouched.
+    ``path`` is left untouched. The final file has the mode of a normally created file
+    (``0o666`` less the umask), not mkstemp's 0600.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -101,6 +118,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     tmp = Path(tmp_name)
     try:
         yield tmp
+        os.chmod(tmp, file_mode())
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -1,15 +1,19 @@
 """The `pinstt` command: one sub-command per stage; errors become messages and exit codes.
 
 Exit codes: 0 success, 1 internal error, 2 bad input (spec, config, artifact, trajectory),
-3 infeasible task, 4 certificate failed, 130 interrupted.
+3 infeasible task, 4 certificate failed, 130 interrupted (SIGINT, Ctrl-C), 143 terminated
+(SIGTERM, e.g. a cancelled Snakemake or cluster job). An interrupted or terminated stage
+leaves no artifact and no temporary file: every write is atomic (pinstt.artifacts.atomic_path).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from collections.abc import Sequence
+from types import FrameType
 
 from pinstt import __version__
 from pinstt.errors import PinsttError
@@ -57,12 +61,34 @@ def _command_parser(name: str):  # noqa: ANN202 - returns (parser, module)
     return parser, module
 
 
+class Terminated(BaseException):
+    """Raised in the main thread on SIGTERM so that atomic writes clean up as on Ctrl-C."""
+
+
+def _on_sigterm(signum: int, frame: FrameType | None) -> None:
+    raise Terminated(signum)
+
+
+def _install_signal_handlers() -> None:
+    """SIGTERM unwinds like KeyboardInterrupt (temporary files are removed on the way out)."""
+    try:
+        signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (e.g. main() called from a worker thread)
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `pinstt` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] not in COMMANDS:
         build_parser().parse_args(argv or ["--help"])
         return 2
+    # Line-buffer stdout even into a pipe (`pinstt ... 2>&1 | tee log` in the workflow), so
+    # results and error messages reach the log in the order they were printed.
+    if hasattr(sys.stdout, "reconfigure"):
+        sys.stdout.reconfigure(line_buffering=True)
+    previous = signal.getsignal(signal.SIGTERM)
+    _install_signal_handlers()
     try:
         parser, module = _command_parser(argv[0])
         args = parser.parse_args(argv[1:])
@@ -76,6 +102,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"pinstt {argv[0]}: interrupted; no artifact was written", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"pinstt {argv[0]}: terminated; no artifact was written", file=sys.stderr)
+        return 143
+    finally:
+        try:
+            signal.signal(signal.SIGTERM, previous)
+        except (ValueError, TypeError):  # not the main thread, or a handler set outside Python
+            pass
 
 
 if __name__ == "__main__":

@@ -32,6 +32,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from pinstt import __version__
+from pinstt.artifacts import file_mode
 
 #: Name of the MCAP metadata record holding the caller's metadata dict (as JSON).
 METADATA_NAME = "pinstt"
@@ -269,6 +270,7 @@ class McapLog:
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp",
                                    dir=self.path.parent)
         self._tmp = Path(tmp)
+        os.chmod(tmp, file_mode())  # mkstemp gives 0600; make it a normally readable file
         self._stream = os.fdopen(fd, "wb")
         self._writer = Writer(self._stream, chunk_size=self.chunk_size,
                               compression=CompressionType.ZSTD)
