@@ -54,6 +54,7 @@ SCHEMA: dict[str, Any] = _obj({
         "grid_spacing": _POS, "delta": _NONNEG, "start_margin": _NONNEG,
         "rate_margin": {"type": "number", "minimum": 0, "exclusiveMaximum": 1},
         "float_tolerance": _NONNEG,
+        "eta_hat": {"oneOf": [{"const": "paper"}, _NONNEG]},
         "directions": {"type": "integer", "minimum": 1},
         "fractions": {"type": "integer", "minimum": 1},
     }, ("L_c", "L_r")),

@@ -191,7 +191,7 @@ def shape_distance(ops: Any, shape: ir.Shape, p: Any) -> Any:
         return shape.radius - ops.norm(p[..., keep] - ops.asarray(shape.center, p))
     if isinstance(shape, ir.HalfSpace):
         n = ops.asarray(shape.normal, p)
-        return (shape.offset - (p * n).sum(-1)) / math.sqrt(sum(x * x for x in shape.normal))
+        return (shape.offset - (p * n).sum(-1)) / math.hypot(*shape.normal)  # hypot: no underflow
     if isinstance(shape, ir.Union_):
         return ops.reduce_max([shape_distance(ops, s, p) for s in shape.parts])
     raise TypeError(f"not a shape: {shape!r}")

@@ -35,7 +35,7 @@ def shape_bounds(ops: Any, shape: ir.Shape, c: Any, r: Any) -> Bounds:
             return Bounds(lo.min(-1), hi.min(-1))
         return Bounds(lo.amin(dim=-1), hi.amin(dim=-1))
     if isinstance(shape, ir.HalfSpace):
-        norm = math.sqrt(sum(x * x for x in shape.normal))
+        norm = math.hypot(*shape.normal)  # no underflow for tiny normals
         mid = (shape.offset - (c * ops.asarray(shape.normal, c)).sum(-1)) / norm
         return Bounds(mid - r, mid + r)
     if isinstance(shape, ir.Union_):

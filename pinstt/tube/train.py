@@ -206,7 +206,8 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     if objective.mode == "sampled":
         r_bar = float(case.tube.get("r_max") or 1.0)
         lip = theorem_lipschitz(spec, case, coll.eps, r_bar)
-        objective.eta_hat = -lip * coll.eps
+        eta = case.tube.get("eta_hat", "paper")
+        objective.eta_hat = -lip * coll.eps if eta == "paper" else -float(eta)
     else:
         lip = 0.0
     weights = settings["weights"]
@@ -297,7 +298,10 @@ def _infeasible_message(worst: str, terms: dict[str, float], rho: float, obj: Tu
         "radius_rate": f"|dr/dt| exceeds L_r = {obj.l_r:g} (mean excess {terms['radius_rate']:.4f})",
         "start": f"the initial state is not inside the tube at t = 0 by {terms['start']:.4f}",
         "radius": f"the radius leaves its bounds (mean excess {terms['radius']:.4f})",
-    }[worst]
-    return (f"specification cannot be achieved within the declared limits: {detail}; the loss "
-            f"stopped improving after {epochs} epochs (term '{worst}' stays positive). Relax the "
-            "task or raise the limits (tube.L_c, tube.L_r), or give training more epochs.")
+    }
+    positive = sorted((k for k, v in terms.items() if v > 0), key=lambda k: -terms[k])
+    others = [detail[k] for k in positive if k != worst]
+    also = f"; also {'; '.join(others)}" if others else ""
+    return (f"specification cannot be achieved within the declared limits: {detail[worst]}{also}. "
+            f"The loss stopped improving after {epochs} epochs (term '{worst}' stays positive). "
+            "Relax the task or raise the limits (tube.L_c, tube.L_r), or give training more epochs.")

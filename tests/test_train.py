@@ -1,0 +1,148 @@
+"""Tube synthesis: collocation, training to a positive margin, infeasible tasks, tube.pt."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from pinstt.cli import main
+from pinstt.config import load_case
+from pinstt.errors import ArtifactError, ConfigError, InfeasibleError
+from pinstt.stl import parse, parse_file
+from pinstt.stl.tube_bounds import tube_robustness
+from pinstt.tube.collocation import make_collocation, read_collocation
+from pinstt.tube.goals import training_goals
+from pinstt.tube.store import load_tube, save_tube
+from pinstt.tube.train import train
+
+FAR_SPEC = """signal x, y
+horizon 2
+region Far = ball([100, 100], 0.5)
+spec F[0,1] Far
+"""
+
+
+def _train(yml: Path, **overrides):  # noqa: ANN202
+    case = load_case(yml, overrides=overrides or None)
+    spec = parse_file(case.spec_path)
+    coll = make_collocation(spec, case.tube, str(case.path))
+    return spec, case, coll, train(spec, case, coll, progress=False)
+
+
+def test_collocation_grid_divides_every_bound(case_copy) -> None:
+    case = load_case(case_copy("quadrotor"))
+    spec = parse_file(case.spec_path)
+    coll = make_collocation(spec, case.tube, str(case.path))
+    assert coll.t[0] == 0 and coll.t[-1] == pytest.approx(20.0)
+    assert np.allclose(np.diff(coll.t), 0.05)
+    assert coll.theta.shape[1] == 2 and coll.lam.max() == 1.0
+    assert coll.eps > coll.eps_time == pytest.approx(0.025)
+
+
+def test_grid_spacing_that_does_not_divide_a_bound_is_refused(case_copy) -> None:
+    yml = case_copy("quadrotor")
+    case = load_case(yml, overrides={"tube": {"grid_spacing": 0.3}})
+    spec = parse_file(case.spec_path)
+    with pytest.raises(ConfigError, match="grid_spacing.*does not divide the time bound"):
+        make_collocation(spec, case.tube, str(case.path))
+
+
+def test_stlfrag2_trains_to_a_positive_margin_and_is_deterministic(case_copy) -> None:
+    yml = case_copy("stlfrag-2")
+    spec, case, coll, (net, report) = _train(yml)
+    assert report.robustness > case.tube["delta"]
+    assert all(v == 0.0 for v in report.terms.values())
+    # the sound lower bound over the inflated tube, recomputed in float64, is positive
+    with torch.no_grad():
+        c, r, _, _ = net.double()(torch.as_tensor(coll.t))
+    infl = (case.tube["L_c"] + case.tube["L_r"]) * coll.spacing / 2
+    lo = tube_robustness(spec, c.numpy(), (r.numpy() + infl)[:, None], coll.spacing).lo
+    assert lo > 0
+    _, _, _, (net2, report2) = _train(yml)
+    assert report2.epochs == report.epochs
+    for a, b in zip(net.state_dict().values(), net2.double().state_dict().values()):
+        assert torch.equal(a, b)
+
+
+@pytest.mark.slow
+def test_quadrotor_trains_to_a_positive_margin(case_copy) -> None:
+    _, case, _, (_, report) = _train(case_copy("quadrotor"))
+    assert report.robustness > case.tube["delta"]
+
+
+def test_different_seeds_give_different_tubes(case_copy) -> None:
+    yml = case_copy("stlfrag-2")
+    _, _, _, (a, _) = _train(yml)
+    _, _, _, (b, _) = _train(yml, training={"seed": 7})
+    assert not torch.equal(a.head.weight, b.head.weight)
+
+
+def test_infeasible_task_exits_3_with_the_message_and_no_file(case_copy, tmp_path, capsys) -> None:
+    yml = case_copy("far", yaml_text=(Path(__file__).parents[1] / "specs/stlfrag-2.yaml")
+                    .read_text().replace("stlfrag-2.stl", "far.stl"), stl_text=FAR_SPEC)
+    coll = tmp_path / "coll.npz"
+    assert main(["sample", "--case", str(yml), "-o", str(coll)]) == 0
+    tube = tmp_path / "tube.pt"
+    code = main(["train", "--case", str(yml), "--collocation", str(coll), "-o", str(tube), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "specification cannot be achieved within the declared limits" in err
+    assert "robustness" in err and "short by" in err
+    assert not tube.exists()
+    assert not list(tmp_path.glob(".tube.pt*"))
+
+
+def test_infeasible_ends_quickly(case_copy) -> None:
+    yml = case_copy("far", yaml_text=(Path(__file__).parents[1] / "specs/stlfrag-2.yaml")
+                    .read_text().replace("stlfrag-2.stl", "far.stl"), stl_text=FAR_SPEC)
+    with pytest.raises(InfeasibleError) as info:
+        _train(yml)
+    assert info.value.report.epochs < 2000  # type: ignore[attr-defined]
+
+
+def test_goal_splitting_drops_the_start_premise() -> None:
+    spec = parse("""signal x, y
+horizon 5
+region S = ball([0, 0], 1)
+region A = ball([3, 0], 1)
+region B = ball([9, 9], 1)
+spec S -> (F[0,5] A & G[0,5] (B | x >= -100))""")
+    goals = training_goals(spec.formula, spec.layout, np.array([0.0, 0.0]))
+    assert len(goals) == 2  # the premise S holds at x0, so only the conclusion's conjuncts remain
+
+
+def test_tube_round_trip_and_refusals(case_copy, tmp_path) -> None:
+    yml = case_copy("stlfrag-2")
+    _, _, _, (net, _) = _train(yml)
+    path = tmp_path / "tube.pt"
+    meta = {"kind": "tube", "format_version": 1, "inputs": {}}
+    save_tube(path, net, meta)
+    loaded, meta2 = load_tube(path)
+    t = torch.linspace(0, 20, 11)
+    for a, b in zip(net.float()(t), loaded(t)):
+        assert torch.allclose(a, b)
+    bad = tmp_path / "bad.pt"
+    save_tube(bad, net, {**meta, "format_version": 999})
+    with pytest.raises(ArtifactError, match="format version 999 is not supported"):
+        load_tube(bad)
+    (tmp_path / "junk.pt").write_bytes(b"not a tube")
+    with pytest.raises(ArtifactError, match="not a loadable pinstt tube"):
+        load_tube(tmp_path / "junk.pt")
+
+
+def test_collocation_file_round_trip(case_copy, tmp_path) -> None:
+    yml = case_copy("stlfrag-2")
+    assert main(["sample", "--case", str(yml), "-o", str(tmp_path / "c.npz")]) == 0
+    coll, meta = read_collocation(tmp_path / "c.npz")
+    assert meta["kind"] == "collocation" and meta["inputs"]["spec"]["sha256"]
+    assert coll.t.size == 401
+
+
+def test_sampled_mode_trains_with_the_paper_losses(case_copy) -> None:
+    yml = case_copy("stlfrag-2")
+    _, case, coll, (net, report) = _train(yml, tube={"robustness": "sampled", "eta_hat": 0.0})
+    assert report.robustness > 0
