@@ -26,11 +26,11 @@ def run(args: argparse.Namespace) -> int:
         failed = [c["name"] for c in cert.get("checks", []) if not c.get("passed")]
         raise CertificateError(f"{args.certificate}: certificate did not pass (failed: "
                                f"{', '.join(failed) or 'unknown'}); refusing to export")
+    net, tube_meta = load_tube(args.tube)  # first: refuses an unknown format version by name
     tube_hash = sha256_file(args.tube)
     if cert.get("tube_sha256") != tube_hash:
         raise ArtifactError(f"{args.certificate}: certifies a different tube than {args.tube} "
                             "(sha256 mismatch); rerun 'pinstt verify' on this tube")
-    net, tube_meta = load_tube(args.tube)
     spec_hash = input_hash(cert["meta"], "spec")
     if input_hash(tube_meta, "spec") != spec_hash:
         raise ArtifactError(f"{args.tube} and {args.certificate} were made from different specs")

@@ -11,12 +11,40 @@ from pinstt.errors import ArtifactError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of `pinstt inspect`."""
     parser.add_argument("artifact", type=Path)
     parser.add_argument("--json", action="store_true", help="print the chain as JSON")
 
 
-def read_any_meta(path: Path) -> dict[str, Any]:
-    """The embedded provenance of any pinstt artifact, by file type."""
+def check_known_format(meta: Any, path: Path) -> dict[str, Any]:
+    """``meta`` if it is provenance of a known artifact kind in this pinstt's format, else refuse.
+
+    The kind is read from the record itself (a ``.json`` file may be a certificate or a
+    simulation summary), so any artifact pinstt writes can be inspected.
+    """
+    from pinstt.artifacts import FORMAT_VERSIONS, check_meta
+
+    if not isinstance(meta, dict) or "format_version" not in meta:
+        raise ArtifactError(f"{path}: not a pinstt artifact (no provenance metadata)")
+    kind = meta.get("kind")
+    if kind not in FORMAT_VERSIONS:
+        raise ArtifactError(f"{path}: unknown artifact kind {kind!r} (known: "
+                            f"{', '.join(FORMAT_VERSIONS)}); made by a newer pinstt?")
+    return check_meta(meta, kind, path)
+
+
+def read_any_meta(path: Path, *, check: bool = True) -> dict[str, Any]:
+    """The embedded provenance of any pinstt artifact, by file type.
+
+    With ``check`` (the default) an unknown kind or format version is refused with an
+    ArtifactError, as every stage refuses it.
+    """
+    meta = _read_raw_meta(path)
+    return check_known_format(meta, path) if check else meta
+
+
+def _read_raw_meta(path: Path) -> Any:
+    """The provenance record stored in ``path``, unchecked."""
     if not path.exists():
         raise ArtifactError(f"{path}: no such artifact")
     suffix = path.suffix
@@ -41,8 +69,10 @@ def read_any_meta(path: Path) -> dict[str, Any]:
             from pinstt.sim.mcap_log import read_metadata
 
             return read_metadata(path)
-    except (KeyError, ValueError, OSError, TypeError) as exc:
-        raise ArtifactError(f"{path}: no readable pinstt metadata ({exc})") from None
+    except Exception as exc:  # noqa: BLE001 - a corrupt file fails in library-specific ways
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        raise ArtifactError(f"{path}: no readable pinstt metadata ({type(exc).__name__}"
+                            f"{': ' + reason[:200] if reason else ''})") from None
     raise ArtifactError(f"{path}: unknown artifact type '{suffix}' (expected .npz, .pt, .json, "
                         ".onnx or .mcap)")
 
@@ -59,15 +89,20 @@ def chain(path: Path, depth: int = 0, seen: set[str] | None = None) -> list[dict
         key = f"{src}:{entry['sha256']}"
         status = "missing" if not src.exists() else (
             "matches" if sha256_file(src) == entry["sha256"] else "CHANGED since")
-        rows.append({"depth": depth + 1, "path": str(src), "input": name, "status": status,
-                     "sha256": entry["sha256"]})
+        row = {"depth": depth + 1, "path": str(src), "input": name, "status": status,
+               "sha256": entry["sha256"]}
+        rows.append(row)
         if status == "matches" and key not in seen and src.suffix in (".npz", ".pt", ".json", ".onnx"):
             seen.add(key)
-            rows.extend(chain(src, depth + 1, seen))
+            try:
+                rows.extend(chain(src, depth + 1, seen))
+            except ArtifactError as exc:  # an upstream file pinstt cannot read: say so, go on
+                row["status"] = f"matches, but unreadable: {exc}"
     return rows
 
 
 def run(args: argparse.Namespace) -> int:
+    """Print the chain (indented text, or JSON with ``--json``); exit 2 on an unreadable file."""
     rows = chain(args.artifact)
     if args.json:
         print(json.dumps(rows, indent=2, default=str))
