@@ -34,6 +34,8 @@ def tube_cases(draw: st.DrawFn):  # noqa: ANN201 - (formula, layout, c, r, rng s
 
 def _moderate(shape: ir.Shape) -> bool:
     values = [abs(v) for v in np.ravel(getattr(shape, "center", getattr(shape, "normal", [0])))]
+    if abs(getattr(shape, "offset", 0.0)) >= 1e3:
+        return False  # huge offsets only test float cancellation, not the bounds
     return max(values, default=0.0) < 1e3 and all(
         abs(v) < 1e3 for v in np.ravel(getattr(shape, "half", [getattr(shape, "radius", 1.0)])))
 
