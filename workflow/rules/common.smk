@@ -7,14 +7,31 @@ from pinstt.artifacts import FORMAT_VERSIONS
 
 
 def case_settings(case):
-    """The case's settings file (specs/<case>.yaml) as a dict."""
+    """The case's settings file (specs/<case>.yaml) as a dict; {} if missing or unreadable.
+
+    Only the DAG is built from this; a broken file is left for the stages to report
+    (`pinstt sample` names its line and column), instead of failing here with a traceback."""
     path = Path("specs") / f"{case}.yaml"
-    return yaml.safe_load(path.read_text()) if path.exists() else {}
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def spec_file(wildcards):
+    """The .stl a case's settings name (``spec:``, relative to specs/), else specs/<case>.stl.
+
+    The stages read this file, so it is the rules' input: editing it reruns the chain."""
+    name = case_settings(wildcards.case).get("spec")
+    name = name if isinstance(name, str) and name else f"{wildcards.case}.stl"
+    return str(Path("specs") / name)
 
 
 def scenarios(case):
     """Scenario names of a case (nominal when the file names none)."""
-    return list((case_settings(case).get("scenarios") or {"nominal": {}}).keys())
+    listed = case_settings(case).get("scenarios")
+    return list(listed) if isinstance(listed, dict) and listed else ["nominal"]
 
 
 def all_targets():

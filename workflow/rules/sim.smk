@@ -3,7 +3,7 @@
 
 rule simulate:
     input:
-        spec="specs/{case}.stl",
+        spec=spec_file,
         settings="specs/{case}.yaml",
         tube="artifacts/{case}/verified.onnx",
     output:
@@ -31,6 +31,8 @@ rule plot:
         directory("artifacts/{case}/figures/{scenario}"),
     log:
         "artifacts/{case}/logs/plot-{scenario}.log",
+    benchmark:
+        "artifacts/{case}/logs/plot-{scenario}.benchmark.tsv"
     threads: 1
     resources:
         mem_mb=1000,

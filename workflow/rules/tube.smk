@@ -4,7 +4,7 @@
 
 rule sample:
     input:
-        spec="specs/{case}.stl",
+        spec=spec_file,
         settings="specs/{case}.yaml",
     output:
         "artifacts/{case}/collocation.npz",
@@ -24,17 +24,19 @@ rule sample:
 
 rule train:
     input:
-        spec="specs/{case}.stl",
+        spec=spec_file,
         settings="specs/{case}.yaml",
         collocation="artifacts/{case}/collocation.npz",
     output:
         tube="artifacts/{case}/tube.pt",
-        log="artifacts/{case}/logs/train.mcap",
     params:
         format=FORMAT_VERSIONS["tube"],
         extra=config.get("train_args", ""),
     log:
-        "artifacts/{case}/logs/train.log",
+        # the MCAP training log is a log, not an output: Snakemake keeps it when training
+        # fails (e.g. an infeasible task), so the run can be reviewed in Foxglove
+        text="artifacts/{case}/logs/train.log",
+        mcap="artifacts/{case}/logs/train.mcap",
     benchmark:
         "artifacts/{case}/logs/train.benchmark.tsv"
     threads: 1
@@ -43,21 +45,22 @@ rule train:
         runtime=60,
     shell:
         "pinstt train --case {input.settings} --collocation {input.collocation} "
-        "-o {output.tube} --log {output.log} {params.extra} 2>&1 | tee {log}"
+        "-o {output.tube} --log {log.mcap} {params.extra} 2>&1 | tee {log.text}"
 
 
 rule verify:
     input:
-        spec="specs/{case}.stl",
+        spec=spec_file,
         settings="specs/{case}.yaml",
         tube="artifacts/{case}/tube.pt",
     output:
         certificate="artifacts/{case}/certificate.json",
-        log="artifacts/{case}/logs/verify.mcap",
     params:
         format=FORMAT_VERSIONS["certificate"],
     log:
-        "artifacts/{case}/logs/verify.log",
+        # kept when the certificate fails (exit 4): the per-cell margins show where and why
+        text="artifacts/{case}/logs/verify.log",
+        mcap="artifacts/{case}/logs/verify.mcap",
     benchmark:
         "artifacts/{case}/logs/verify.benchmark.tsv"
     threads: 1
@@ -66,7 +69,7 @@ rule verify:
         runtime=30,
     shell:
         "pinstt verify --case {input.settings} --tube {input.tube} -o {output.certificate} "
-        "--log {output.log} 2>&1 | tee {log}"
+        "--log {log.mcap} 2>&1 | tee {log.text}"
 
 
 rule export:
@@ -79,6 +82,8 @@ rule export:
         format=FORMAT_VERSIONS["onnx"],
     log:
         "artifacts/{case}/logs/export.log",
+    benchmark:
+        "artifacts/{case}/logs/export.benchmark.tsv"
     threads: 1
     resources:
         mem_mb=1000,
