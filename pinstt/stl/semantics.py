@@ -190,11 +190,18 @@ def shape_distance(ops: Any, shape: ir.Shape, p: Any) -> Any:
         keep = [i for i in range(3) if i != shape.axis]
         return shape.radius - ops.norm(p[..., keep] - ops.asarray(shape.center, p))
     if isinstance(shape, ir.HalfSpace):
-        n = ops.asarray(shape.normal, p)
-        return (shape.offset - (p * n).sum(-1)) / math.hypot(*shape.normal)  # hypot: no underflow
+        unit, offset = unit_halfspace(shape)
+        return offset - (p * ops.asarray(unit, p)).sum(-1)
     if isinstance(shape, ir.Union_):
         return ops.reduce_max([shape_distance(ops, s, p) for s in shape.parts])
     raise TypeError(f"not a shape: {shape!r}")
+
+
+def unit_halfspace(shape: ir.HalfSpace) -> tuple[tuple[float, ...], float]:
+    """The half-space as (unit normal, offset), so its function is a signed distance; scaling
+    first (hypot never underflows) keeps tiny or huge normals exact."""
+    norm = math.hypot(*shape.normal)
+    return tuple(v / norm for v in shape.normal), shape.offset / norm
 
 
 def wrap_angle(ops: Any, x: Any) -> Any:

@@ -14,7 +14,8 @@ from typing import Any
 from pinstt.errors import TrajectoryError
 from pinstt.stl import ir
 from pinstt.stl.backend import NUMPY
-from pinstt.stl.semantics import Bounds, IntervalAlgebra, check_length, evaluate, wrap_angle
+from pinstt.stl.semantics import (Bounds, IntervalAlgebra, check_length, evaluate, unit_halfspace,
+                                  wrap_angle)
 
 
 def shape_bounds(ops: Any, shape: ir.Shape, c: Any, r: Any) -> Bounds:
@@ -35,8 +36,8 @@ def shape_bounds(ops: Any, shape: ir.Shape, c: Any, r: Any) -> Bounds:
             return Bounds(lo.min(-1), hi.min(-1))
         return Bounds(lo.amin(dim=-1), hi.amin(dim=-1))
     if isinstance(shape, ir.HalfSpace):
-        norm = math.hypot(*shape.normal)  # no underflow for tiny normals
-        mid = (shape.offset - (c * ops.asarray(shape.normal, c)).sum(-1)) / norm
+        unit, offset = unit_halfspace(shape)
+        mid = offset - (c * ops.asarray(unit, c)).sum(-1)
         return Bounds(mid - r, mid + r)
     if isinstance(shape, ir.Union_):
         parts = [shape_bounds(ops, s, c, r) for s in shape.parts]
