@@ -24,3 +24,12 @@ def load_case_and_spec(path: Path) -> tuple[CaseConfig, ir.Spec]:
 def case_inputs(case: CaseConfig) -> dict[str, Path]:
     """Provenance inputs every stage records: the spec text and the case settings."""
     return {"spec": case.spec_path, "case": case.path}
+
+
+def write_stage_log(path: Path, meta: dict, topic: str, messages: list[dict]) -> None:
+    """A small MCAP log of a stage run (what it made, from what), beside its artifact."""
+    from pinstt.sim.mcap_log import McapLog
+
+    with McapLog(path, metadata=meta) as log:
+        for i, message in enumerate(messages):
+            log.write(topic, float(i), message)

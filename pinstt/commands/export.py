@@ -18,6 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tube", required=True, type=Path, help="tube.pt")
     parser.add_argument("--certificate", required=True, type=Path, help="certificate.json")
     parser.add_argument("-o", "--output", required=True, type=Path, help="verified.onnx")
+    parser.add_argument("--log", type=Path, help="MCAP log of this run (default: beside the output)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,6 +56,12 @@ def run(args: argparse.Namespace) -> int:
     }
     grid = np.arange(0.0, cert["horizon"] + 1e-9, cert["grid_spacing"])
     worst = export_onnx(net, args.output, metadata, grid, tolerance=float(cert["tolerance"]))
+    from pinstt.commands.common import write_stage_log
+
+    write_stage_log(args.log or args.output.with_suffix(".mcap"),
+                    make_meta("log", {"onnx": args.output}, stage="export"), "/export/check",
+                    [{"max_abs_difference": worst, "tolerance": float(cert["tolerance"]),
+                      "check_points": int(grid.size), "metadata": metadata}])
     print(f"{args.output}: exported; onnxruntime matches the certified tube to {worst:.2e} "
           f"(tolerance {cert['tolerance']:g})")
     return 0

@@ -6,13 +6,15 @@ import argparse
 from pathlib import Path
 
 from pinstt.artifacts import make_meta
-from pinstt.commands.common import add_case_argument, case_inputs, load_case_and_spec
+from pinstt.commands.common import (add_case_argument, case_inputs, load_case_and_spec,
+                                    write_stage_log)
 from pinstt.tube.collocation import make_collocation, write_collocation
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_case_argument(parser)
     parser.add_argument("-o", "--output", required=True, type=Path, help="collocation.npz to write")
+    parser.add_argument("--log", type=Path, help="MCAP log of this run (default: beside the output)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -21,6 +23,12 @@ def run(args: argparse.Namespace) -> int:
     meta = make_meta("collocation", case_inputs(case), seed=None, grid_spacing=coll.spacing,
                      eps=coll.eps, time_points=int(coll.t.size), ball_samples=int(coll.lam.size))
     write_collocation(args.output, coll, meta)
+    write_stage_log(args.log or args.output.with_suffix(".mcap"),
+                    make_meta("log", {"collocation": args.output}, stage="sample"),
+                    "/sample/collocation",
+                    [{"time_points": int(coll.t.size), "grid_spacing": coll.spacing, "eps": coll.eps,
+                      "eps_time": coll.eps_time, "ball_samples": int(coll.lam.size),
+                      "t": coll.t.tolist()}])
     print(f"{args.output}: {coll.t.size} time points (spacing {coll.spacing:g} s), "
           f"{coll.lam.size} ball samples, covering radius eps = {coll.eps:.4g}")
     return 0

@@ -7,7 +7,8 @@ rule sample:
         spec=spec_file,
         settings="specs/{case}.yaml",
     output:
-        "artifacts/{case}/collocation.npz",
+        collocation="artifacts/{case}/collocation.npz",
+        log="artifacts/{case}/logs/sample.mcap",
     params:
         format=FORMAT_VERSIONS["collocation"],
     log:
@@ -19,7 +20,8 @@ rule sample:
         mem_mb=500,
         runtime=5,
     shell:
-        "pinstt sample --case {input.settings} -o {output} 2>&1 | tee {log}"
+        "pinstt sample --case {input.settings} -o {output.collocation} --log {output.log} "
+        "2>&1 | tee {log}"
 
 
 rule train:
@@ -77,7 +79,8 @@ rule export:
         tube="artifacts/{case}/tube.pt",
         certificate="artifacts/{case}/certificate.json",
     output:
-        "artifacts/{case}/verified.onnx",
+        onnx="artifacts/{case}/verified.onnx",
+        log="artifacts/{case}/logs/export.mcap",
     params:
         format=FORMAT_VERSIONS["onnx"],
     log:
@@ -89,5 +92,5 @@ rule export:
         mem_mb=1000,
         runtime=5,
     shell:
-        "pinstt export --tube {input.tube} --certificate {input.certificate} -o {output} "
-        "2>&1 | tee {log}"
+        "pinstt export --tube {input.tube} --certificate {input.certificate} -o {output.onnx} "
+        "--log {output.log} 2>&1 | tee {log}"
