@@ -117,7 +117,7 @@ def test_unknown_key(tmp_path: Path, text: str, key: str, words: str) -> None:
     (MINIMAL.replace("L_c: 1", "L_c: fast"), "tube.L_c", "'fast' is not of type 'number'"),
     (MINIMAL.replace("L_c: 1", "L_c: -1"), "tube.L_c", "less than or equal to the minimum of 0"),
     (MINIMAL + "training: {max_epochs: 2.5}\n", "training.max_epochs", "not of type 'integer'"),
-    (MINIMAL + "training: {lbfgs_polish: maybe}\n", "training.lbfgs_polish", "'boolean'"),
+    (MINIMAL + "tube: {L_c: 1, L_r: 0.5, width: 2.5}\n", "tube.width", "not of type 'integer'"),
     (MINIMAL + "tube: {L_c: 1, L_r: 0.5, activation: relu}\n", "tube.activation",
      "'relu' is not one of"),
     (MINIMAL.replace("double_integrator", "unicycle"), "system.model", "'unicycle' is not one of"),

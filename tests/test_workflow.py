@@ -110,7 +110,8 @@ def test_quadrotor_builds_from_nothing(built: tuple[Path, subprocess.CompletedPr
     assert "4 of 4 steps (100%) done" in run.stdout
     art = workdir / "artifacts" / "quadrotor"
     for name in ("collocation.npz", "tube.pt", "certificate.json", "verified.onnx",
-                 "logs/train.mcap", "logs/verify.mcap", "logs/train.log", "logs/verify.log"):
+                 "logs/sample.mcap", "logs/train.mcap", "logs/verify.mcap", "logs/export.mcap",
+                 "logs/sample.log", "logs/train.log", "logs/verify.log", "logs/export.log"):
         assert (art / name).is_file(), name
     for rule in OFFLINE:
         assert (art / "logs" / f"{rule}.benchmark.tsv").is_file(), rule

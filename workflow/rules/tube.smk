@@ -1,5 +1,7 @@
 # Offline stages: sample, train, verify, export. Each output carries its provenance; the
 # format versions are params, so a new artifact format reruns the rules that write it.
+# Every stage's MCAP log is declared under log:, not output:, so that Snakemake keeps it when
+# the stage fails (outputs of a failed job are deleted) and the run can still be reviewed.
 
 
 rule sample:
@@ -8,11 +10,11 @@ rule sample:
         settings="specs/{case}.yaml",
     output:
         collocation="artifacts/{case}/collocation.npz",
-        log="artifacts/{case}/logs/sample.mcap",
     params:
         format=FORMAT_VERSIONS["collocation"],
     log:
-        "artifacts/{case}/logs/sample.log",
+        text="artifacts/{case}/logs/sample.log",
+        mcap="artifacts/{case}/logs/sample.mcap",
     benchmark:
         "artifacts/{case}/logs/sample.benchmark.tsv"
     threads: 1
@@ -20,8 +22,8 @@ rule sample:
         mem_mb=500,
         runtime=5,
     shell:
-        "pinstt sample --case {input.settings} -o {output.collocation} --log {output.log} "
-        "2>&1 | tee {log}"
+        "pinstt sample --case {input.settings} -o {output.collocation} --log {log.mcap} "
+        "2>&1 | tee {log.text}"
 
 
 rule train:
@@ -80,11 +82,11 @@ rule export:
         certificate="artifacts/{case}/certificate.json",
     output:
         onnx="artifacts/{case}/verified.onnx",
-        log="artifacts/{case}/logs/export.mcap",
     params:
         format=FORMAT_VERSIONS["onnx"],
     log:
-        "artifacts/{case}/logs/export.log",
+        text="artifacts/{case}/logs/export.log",
+        mcap="artifacts/{case}/logs/export.mcap",
     benchmark:
         "artifacts/{case}/logs/export.benchmark.tsv"
     threads: 1
@@ -93,4 +95,4 @@ rule export:
         runtime=5,
     shell:
         "pinstt export --tube {input.tube} --certificate {input.certificate} -o {output.onnx} "
-        "--log {output.log} 2>&1 | tee {log}"
+        "--log {log.mcap} 2>&1 | tee {log.text}"
