@@ -2,7 +2,7 @@
 certificates) and torch (differentiable training). Time is always the last axis.
 
 Windowed min/max cost O(N) per operator in numpy (``scipy.ndimage`` van Herk/Gil-Werman
-filters) and are ``max_pool1d`` (differentiable) in torch.
+filters) and blocked prefix/suffix cummax (differentiable, O(N), van Herk) in torch.
 """
 
 from __future__ import annotations
@@ -148,15 +148,26 @@ class TorchOps:
         pad = self.torch.full((*x.shape[:-1], min(s, n)), fill, dtype=x.dtype, device=x.device)
         return self.torch.cat([x[..., s:], pad], dim=-1) if s < n else pad.expand_as(x).clone()
 
+    def blocked_scans(self, x: Any, width: int, fill: float, scan: Any) -> tuple[Any, Any]:
+        """Prefix and suffix ``scan`` (e.g. cummax) within blocks of ``width`` samples, both
+        (..., N): a window [k, k+width-1] is suffix[k] combined with prefix[k+width-1]
+        (van Herk/Gil-Werman), so every window costs O(1) and its gradient O(1) too."""
+        n = x.shape[-1]
+        blocks = -(-n // width) + 1
+        padded = self.F.pad(x, (0, blocks * width - n), value=fill)
+        shaped = padded.reshape(*x.shape[:-1], blocks, width)
+        prefix = scan(shaped).reshape(*x.shape[:-1], blocks * width)
+        suffix = scan(shaped.flip(-1)).flip(-1).reshape(prefix.shape)
+        k = self.torch.arange(n, device=x.device)
+        return suffix[..., :n], prefix[..., k + width - 1]
+
     def window_max(self, x: Any, a: int, b: int) -> Any:
         width = b - a + 1
         if width == 1:
             return self.shift(x, a, -INF)
-        shape = x.shape
-        flat = x.reshape(-1, 1, shape[-1])
-        padded = self.F.pad(flat, (0, width - 1), value=-INF)
-        y = self.F.max_pool1d(padded, kernel_size=width, stride=1).reshape(shape)
-        return self.shift(y, a, -INF)
+        suffix, prefix = self.blocked_scans(x, width, -INF,
+                                            lambda v: self.torch.cummax(v, dim=-1).values)
+        return self.shift(self.torch.maximum(suffix, prefix), a, -INF)
 
     def window_min(self, x: Any, a: int, b: int) -> Any:
         return -self.window_max(-x, a, b)

@@ -48,18 +48,14 @@ class SoftTorchOps(TorchOps):
         width = b - a + 1
         if width == 1:
             return self.shift(x, a, -BIG)
+        fill = -BIG / self.tau
+        suffix, prefix = self.blocked_scans(self._clip(x) / self.tau, width, fill,
+                                            lambda v: torch.logcumsumexp(v, dim=-1))
         n = x.shape[-1]
-        blocks = -(-n // width) + 1
-        z = self._clip(x) / self.tau
-        padded = self.F.pad(z, (0, blocks * width - n), value=-BIG / self.tau)
-        shaped = padded.reshape(*z.shape[:-1], blocks, width)
-        prefix = torch.logcumsumexp(shaped, dim=-1).reshape(*z.shape[:-1], blocks * width)
-        suffix = torch.logcumsumexp(shaped.flip(-1), dim=-1).flip(-1).reshape(prefix.shape)
         k = torch.arange(n, device=x.device)
-        tail = prefix[..., k + width - 1]
-        tail = torch.where(k % width == 0, torch.full_like(tail, -BIG / self.tau), tail)
-        y = self.tau * torch.logaddexp(suffix[..., :n], tail)
-        return self.shift(y, a, -BIG)
+        # a window starting a block is that block alone: do not count it twice
+        prefix = torch.where(k % width == 0, torch.full_like(prefix, fill), prefix)
+        return self.shift(self.tau * torch.logaddexp(suffix, prefix), a, -BIG)
 
     def window_min(self, x: Any, a: int, b: int) -> Any:
         return -self.window_max(-x, a, b)
