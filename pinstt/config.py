@@ -36,6 +36,7 @@ SCHEMA: dict[str, Any] = _obj({
     "system": _obj({
         "model": {"enum": ["double_integrator", "multi_agent", "franka"]},
         "dim": {"type": "integer", "minimum": 1},
+        "agents": {"type": "integer", "minimum": 1},
         "velocity_limit": _VEC,
         "acceleration_limit": _VEC,
         "torque_limit": _VEC,
@@ -75,6 +76,7 @@ SCHEMA: dict[str, Any] = _obj({
                                                "start")}),
         "warm_start": _obj({  # pinstt/tube/warm_start.py
             "epochs": {"type": "integer", "minimum": 0}, "radius": _POS, "learning_rate": _POS,
+            "timescale": _POS,
             "waypoints": {"type": "array", "minItems": 1, "items": _obj({
                 "t": _NONNEG, "at": {"type": ["string", "array"]},
                 "formation": _obj({"centre": _POINT, "scale": _POS}, ("centre",)),
@@ -85,6 +87,7 @@ SCHEMA: dict[str, Any] = _obj({
         "psi": _obj({"kind": {"type": "string"}, "gain": _POS}),
         "p_v": _VEC, "q_v": _VEC, "mu_v": _VEC0, "a_r_bar": _VEC0,
         "velocity_limit": _VEC,
+        "agent_radius": {"enum": ["shared", "joint_inner"]},
         # the arm's task-space controller (pinstt/systems/franka_control.py)
         "v_bar": _POS, "speed_fraction": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
         "dls_damping": _NONNEG, "nullspace_gain": _NONNEG, "nullspace_speed": _NONNEG,
@@ -179,6 +182,15 @@ def load_case(path: str | Path, *, overrides: dict[str, Any] | None = None) -> C
         lines = [f"{path}: key '{_key_path(e)}': {e.message}" for e in errors[:10]]
         raise ConfigError("invalid case settings\n" + "\n".join(lines))
     data = _merge(DEFAULTS, raw)
+    # sections a case states whole: its own scenario list, its own Psi (whose default gain
+    # depends on the kind), and for the arm the controller's own tuned defaults
+    if "scenarios" in raw:
+        data["scenarios"] = copy.deepcopy(raw["scenarios"])
+    psi = raw.get("controller", {}).get("psi")
+    if psi is not None:
+        data["controller"]["psi"] = {"kind": DEFAULTS["controller"]["psi"]["kind"], **psi}
+    if raw["system"].get("model") == "franka":
+        data["controller"] = _merge({"psi": DEFAULTS["controller"]["psi"]}, raw.get("controller", {}))
     spec_path = path.parent / data.get("spec", path.with_suffix(".stl").name)
     case = CaseConfig(path=path, name=path.stem, spec_path=spec_path, data=data)
     _cross_checks(case)
@@ -201,6 +213,8 @@ def per_axis(value: Any, n: int, key: str, path: Path) -> list[float]:
     """A scalar or length-n list setting as a list of n floats."""
     if isinstance(value, (int, float)):
         return [float(value)] * n
+    if len(value) == 1:
+        return [float(value[0])] * n
     if len(value) != n:
         raise ConfigError(f"{path}: key '{key}' has {len(value)} entries, expected 1 or {n}")
     return [float(v) for v in value]

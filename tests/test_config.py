@@ -208,7 +208,5 @@ def test_per_axis_wrong_length_names_key_and_file(value: list[int]) -> None:
                               "expected 1 or 3")
 
 
-@pytest.mark.xfail(strict=True, reason="per_axis refuses a one-element list although its message "
-                                       "says 'expected 1 or n' (reported to the config owner)")
 def test_per_axis_one_element_list_broadcasts() -> None:
     assert per_axis([2], 3, "controller.p_v", Path("c.yaml")) == [2.0, 2.0, 2.0]

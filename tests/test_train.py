@@ -25,6 +25,14 @@ region Far = ball([100, 100], 0.5)
 spec F[0,1] Far
 """
 
+# reachable, but two disjoint regions at once: only training can find out
+CONFLICT_SPEC = """signal x, y
+horizon 2
+region A = ball([-1, -0.5], 0.2)
+region B = ball([-1, -1.5], 0.2)
+spec F[1,2] G[0,0] (A & B)
+"""
+
 
 def _train(yml: Path, **overrides):  # noqa: ANN202
     case = load_case(yml, overrides=overrides or None)
@@ -91,17 +99,18 @@ def test_infeasible_task_exits_3_with_the_message_and_no_file(case_copy, tmp_pat
     err = capsys.readouterr().err
     assert code == 3
     assert "specification cannot be achieved within the declared limits" in err
-    assert "robustness" in err and "short by" in err
+    assert "moves at most L_c + L_r = 0.6 m/s" in err  # refused before training starts
     assert not tube.exists()
     assert not list(tmp_path.glob(".tube.pt*"))
 
 
-def test_infeasible_ends_quickly(case_copy) -> None:
-    yml = case_copy("far", yaml_text=(Path(__file__).parents[1] / "specs/stlfrag-2.yaml")
-                    .read_text().replace("stlfrag-2.stl", "far.stl"), stl_text=FAR_SPEC)
-    with pytest.raises(InfeasibleError) as info:
+def test_task_infeasible_only_in_combination_stalls_and_exits_3(case_copy) -> None:
+    yml = case_copy("conflict", yaml_text=(Path(__file__).parents[1] / "specs/stlfrag-2.yaml")
+                    .read_text().replace("stlfrag-2.stl", "conflict.stl"), stl_text=CONFLICT_SPEC)
+    with pytest.raises(InfeasibleError, match="short by") as info:
         _train(yml)
     assert info.value.report.epochs < 2000  # type: ignore[attr-defined]
+    assert info.value.report.terms["robustness"] > 0  # type: ignore[attr-defined]
 
 
 def test_goal_splitting_drops_the_start_premise() -> None:

@@ -146,6 +146,9 @@ class TubeObjective:
             self.offsets = torch.as_tensor(dirs, dtype=dtype)  # (M, n)
         self.eta_hat = 0.0
         self.goals = training_goals(spec.formula, spec.layout, initial_state(spec, case))
+        # the rate and radius hinges also act at fresh random times each epoch, so the tube
+        # cannot meet them on the grid and break them in between (the verifier would refuse)
+        self.random_times = torch.Generator().manual_seed(int(case.training["seed"]))
 
     def robustness(self, c: torch.Tensor, r: torch.Tensor, temperature: float) -> torch.Tensor:
         """Robustness of each training goal, (G,): the lower bound over the inflated tube, or
@@ -174,6 +177,9 @@ class TubeObjective:
         """Hinge terms (each zero when satisfied) and the exact-or-soft robustness value."""
         c, r, dc, dr = net(self.t)
         rho = self.robustness(c, r, temperature)
+        between = torch.rand(self.t.shape[0], generator=self.random_times, dtype=self.t.dtype)
+        _, r_b, dc_b, dr_b = net(between * self.spec.horizon)
+        r, dc, dr = torch.cat([r, r_b]), torch.cat([dc, dc_b]), torch.cat([dr, dr_b])
         speed = torch.sqrt((dc * dc).sum(-1) + 1e-12)
         terms = {
             "radius": torch.relu(self.r_min - r).mean(),
@@ -194,10 +200,38 @@ def _progress(epoch: int, terms: dict[str, float], rho: float, stream: Any) -> N
     stream.flush()
 
 
+def reachability_bound(spec: ir.Spec, case: CaseConfig, coll: Collocation) -> float:
+    """An upper bound of the robustness of every signal within (L_c + L_r) t of x0.
+
+    Any tube that contains x0 at t = 0 and moves within the rate limits contains a signal
+    staying in ``B(x0, (L_c + L_r) t)`` (its point nearest x0), and that signal must satisfy
+    the task. So if even the best signal of that reach set cannot (upper bound < 0), the task is
+    infeasible at the declared limits, and training need not start. Balls are inflated over each
+    grid cell so the grid value bounds continuous time.
+    """
+    rate = float(case.tube["L_c"]) + float(case.tube["L_r"])
+    x0 = initial_state(spec, case)
+    c = np.broadcast_to(x0, (coll.t.size, x0.size))
+    reach = rate * coll.t + rate * coll.spacing / 2
+    r = np.repeat(reach[:, None], spec.layout.n_agents, axis=1)
+    return float(tube_robustness(spec, c, r, coll.spacing).hi)
+
+
 def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool = True,
           stream: Any = sys.stderr) -> tuple[TubeNet, TrainReport]:
     """Train a tube for ``spec``; raise InfeasibleError when the loss stalls above zero."""
     settings = case.training
+    best_possible = reachability_bound(spec, case, coll)
+    if best_possible < 0:
+        rate = float(case.tube["L_c"]) + float(case.tube["L_r"])
+        error = InfeasibleError(
+            "specification cannot be achieved within the declared limits: no signal that starts "
+            f"at the initial state and moves at most L_c + L_r = {rate:g} m/s can satisfy it (its "
+            f"robustness is at most {best_possible:+.4f}). Move the targets, widen the time "
+            "windows, or raise tube.L_c / tube.L_r (and the robot limits they rest on).")
+        error.report = TrainReport(0, 0.0, {}, best_possible, 0.0, 0.0,  # type: ignore[attr-defined]
+                                   [{"epoch": 0, "reachability_upper_bound": best_possible}])
+        raise error
     torch.set_num_threads(int(settings["threads"]))
     torch.manual_seed(int(settings["seed"]))
     dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32

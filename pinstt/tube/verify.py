@@ -142,10 +142,13 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
     from pinstt.tube.falsify import falsify
 
     fals = falsify(net, spec, grid_spacing=spacing, l_c=l_c, l_r=l_r, r_min=r_d)
+    # margin: the smallest slack of the four things searched (negative where one is violated)
+    slack = min(fals.min_robustness, l_c - fals.max_speed, l_r - fals.max_radius_rate,
+                fals.min_radius - r_d)
     checks.append(CheckResult(
         "falsification", "independent search (dense random in-tube signals, random times) finds "
-                         "no violation", not fals.violations, 0.0, fals.min_robustness,
-        fals.min_robustness, {}, fals.as_json()))
+                         "no violation", not fals.violations, 0.0, slack, slack, {},
+        fals.as_json()))
     paper = _paper_condition(spec, case, float(np.max(r)), spacing)
     return Verification(checks, paper, tol, spacing, inflation, cells, np.asarray(signal.lo), grid)
 
@@ -164,13 +167,16 @@ def _controller_checks(case: CaseConfig, spec: ir.Spec, x0: np.ndarray, c0: np.n
     n = spec.layout.dim
     vbar = per_axis(system["velocity_limit"], n, "system.velocity_limit", path)
     taubar = per_axis(system["acceleration_limit"], n, "system.acceleration_limit", path)
+    # Stage I's vbar: controller.velocity_limit when given (it may be below the robot's limit)
+    v_stage1 = np.asarray(per_axis(ctrl.get("velocity_limit", system["velocity_limit"]), n,
+                                   "controller.velocity_limit", path))
     wbar = per_axis(system.get("disturbance_bound", 0.0), n, "system.disturbance_bound", path)
     p_v = per_axis(ctrl["p_v"], n, "controller.p_v", path)
     psi = make_psi(ctrl.get("psi"))
     v0 = np.asarray(system.get("initial_velocity", [0.0] * n), dtype=float)
     e = x0 - c0
     dist = float(np.linalg.norm(e))
-    v_r = np.zeros(n) if dist == 0 else -(e / dist) * float(psi(np.array(dist / r0))) * np.asarray(vbar)
+    v_r = np.zeros(n) if dist == 0 else -(e / dist) * float(psi(np.array(dist / r0))) * v_stage1
     ev = np.abs(v0 - v_r)
     margin_ev = float(np.min(np.asarray(p_v) - ev))
     out = [CheckResult("initial_velocity", "|e_v(0)| = |v(0) - v_r(0)| < p_v per axis",
@@ -178,7 +184,7 @@ def _controller_checks(case: CaseConfig, spec: ir.Spec, x0: np.ndarray, c0: np.n
                        {"e_v0": ev.tolist(), "p_v": p_v})]
     # strict forms: ||p_v|| over every axis of the per-axis funnel, and the bounds scaled by
     # Psi(1), the fraction of vbar / taubar the controller reaches at an error's limit
-    f1 = check_velocity(min(vbar), l_c, l_r, p_v, psi=psi)
+    f1 = check_velocity(min(v_stage1), l_c, l_r, p_v, psi=psi)
     out.append(CheckResult("feas1", "Psi(1) vbar >= L_c + L_r + ||p_v|| (eqn:feas1, p_v per axis)",
                            f1.passed, f1.detail["required"], f1.detail["available"], f1.margin, {},
                            f1.detail))
