@@ -30,11 +30,12 @@ PAPER = {"omnibot": 51.41, "quadrotor": 5.284, "franka": 60.0, "formation": 59.5
          "stlcg-1": 8.068, "stlcg-2": 3.785, "stlfrag-1": 3.716, "stlfrag-2": 2.409}
 
 
-def run(case_name: str, mode: str, seed: int) -> tuple[float, bool, bool]:
+def run(case_name: str, mode: str, seed: int, sampled_epochs: int) -> tuple[float, bool, bool]:
     """(seconds for sample + train, trained?, passes the sound STL check?)."""
     overrides = {"training": {"seed": seed}, "tube": {"robustness": mode}}
     if mode == "sampled":
-        overrides["tube"]["eta_hat"] = 0.0  # the paper's loss; its -L eps margin is reported
+        overrides["tube"]["eta_hat"] = 0.0  # the paper's loss without its -L eps margin
+        overrides["training"]["max_epochs"] = sampled_epochs
     case = load_case(SPECS / f"{case_name}.yaml", overrides=overrides)
     spec = parse_file(case.spec_path)
     t0 = time.perf_counter()
@@ -52,10 +53,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--cases", default=",".join(PAPER))
+    parser.add_argument("--sampled-epochs", type=int, default=1500,
+                        help="epoch budget of a sampled-mode run (it is slow and often stalls)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     print(f"sample + train wall time, median over successful seeds of {args.seeds} "
-          f"(1 torch thread, this CPU); paper: RTX 3080 Ti GPU")
+          f"(1 torch thread, this CPU); paper: RTX 3080 Ti GPU; sampled mode: eta_hat = 0, "
+          f"at most {args.sampled_epochs} epochs")
     header = (f"{'case':<10} {'paper s':>8} {'target s':>8} {'interval s':>10} {'ok':>5} "
               f"{'sampled s':>9} {'ok':>5} {'sampled fail sound check':>25}")
     print(header)
@@ -66,7 +70,7 @@ def main() -> None:
             continue
         cols = []
         for mode in ("interval", "sampled"):
-            runs = [run(name, mode, seed) for seed in range(args.seeds)]
+            runs = [run(name, mode, seed, args.sampled_epochs) for seed in range(args.seeds)]
             times = [s for s, ok, _ in runs if ok]
             med = f"{statistics.median(times):.2f}" if times else "-"
             cols.append((med, f"{len(times)}/{len(runs)}", sum(ok and not sound for _, ok, sound in runs)))
