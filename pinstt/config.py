@@ -204,9 +204,10 @@ def _cross_checks(case: CaseConfig) -> None:
                           f"({tube['r_min']})")
     for name, scenario in case.scenarios.items():
         kind = scenario.get("disturbance", "none")
-        if kind not in ("none", "random", "worst_case", "payload", "external_force"):
+        if kind not in ("none", "random", "worst_case"):
             raise ConfigError(f"{path}: key 'scenarios.{name}.disturbance': unknown kind {kind!r}; "
-                              "expected none, random, worst_case, payload or external_force")
+                              "expected none, random or worst_case (payloads: mass_ratio for the "
+                              "point-mass models, payload_mass for the arm)")
 
 
 def per_axis(value: Any, n: int, key: str, path: Path) -> list[float]:

@@ -27,3 +27,4 @@ scenarios:
   nominal: {disturbance: none}
   random: {disturbance: random, bound: 0.3, seed: 1}
   worst_case: {disturbance: worst_case, bound: 0.5}
+  payload: {disturbance: none, mass_ratio: 1.2}   # 20 % unmodelled mass: feas2 still holds

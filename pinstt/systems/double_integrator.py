@@ -33,14 +33,17 @@ class DoubleIntegrator:
     velocity_limit, acceleration_limit: (n,) bounds (vbar per axis, taubar).
     initial_state, initial_velocity: (n,) start, copied to every rollout.
     disturbance: the disturbance model (default none).
+    mass_ratio: true mass / nominal mass (an unmodelled payload): the plant's acceleration is
+        u / mass_ratio, the controller never knows it (Assumption 2's m_lo = 1 / mass_ratio).
     """
 
     groups = 1
 
     def __init__(self, dim: int, velocity_limit: np.ndarray, acceleration_limit: np.ndarray,
                  initial_state: np.ndarray, initial_velocity: np.ndarray | None = None,
-                 disturbance: Disturbance | None = None) -> None:
+                 disturbance: Disturbance | None = None, mass_ratio: float = 1.0) -> None:
         """Store the limits and start; call :meth:`reset` before stepping."""
+        self.mass_ratio = float(mass_ratio)
         self.signal_dim = self.input_dim = int(dim)
         self._vlim = np.asarray(velocity_limit, dtype=float).reshape(dim)
         self._ulim = np.asarray(acceleration_limit, dtype=float).reshape(dim)
@@ -76,7 +79,7 @@ class DoubleIntegrator:
     def step(self, u: np.ndarray, dt: float, t: float, tube: TubeSample | None = None) -> None:
         """Exact zero-order-hold step of all rollouts under u (R, n)."""
         d1, d2 = self.disturbance.sample(t, self.x, None if tube is None else tube.c)
-        acc = u + d2
+        acc = u / self.mass_ratio + d2
         self.x = self.x + (self.v + d1) * dt + (0.5 * dt * dt) * acc
         self.v = self.v + acc * dt
 
@@ -90,7 +93,7 @@ class DoubleIntegrator:
         return {"model": "double_integrator", "dim": self.signal_dim, "agents": self.groups,
                 "velocity_limit": self._vlim.tolist(), "acceleration_limit": self._ulim.tolist(),
                 "initial_state": self.x0.tolist(), "initial_velocity": self.v0.tolist(),
-                "disturbance": self.disturbance.describe()}
+                "disturbance": self.disturbance.describe(), "mass_ratio": self.mass_ratio}
 
 
 def _flat_vector(cfg: Mapping[str, Any], key: str, dim: int, default: Any = None) -> np.ndarray:
@@ -129,5 +132,9 @@ def from_config(system_cfg: Mapping[str, Any],
     dim = params.positive_int(system_cfg, "dim", "system",
                               default=len(start) if isinstance(start, (list, tuple)) else None)
     limits = read_limits_and_start(system_cfg, dim)
+    scenario = dict(scenario_cfg or {})
+    ratio = params.number(scenario, "mass_ratio", "scenario", default=1.0, positive=True)
+    scenario.pop("mass_ratio", None)
     return DoubleIntegrator(dim, disturbance=disturbance_from_config(
-        scenario_cfg, dim, default_bound=system_cfg.get("disturbance_bound")), **limits)
+        scenario, dim, default_bound=system_cfg.get("disturbance_bound")), mass_ratio=ratio,
+        **limits)
