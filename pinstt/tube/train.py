@@ -236,6 +236,10 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     torch.manual_seed(int(settings["seed"]))
     dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
     net = build_network(spec, case).to(dtype)
+    if settings.get("warm_start"):  # fit the centre to the case's waypoint path first
+        from pinstt.tube.warm_start import warm_start
+
+        warm_start(net, spec, case, coll, stream=stream if progress else None)
     objective = TubeObjective(spec, case, coll, dtype)
     if objective.mode == "sampled":
         r_bar = float(case.tube.get("r_max") or 1.0)
