@@ -1,0 +1,278 @@
+"""Warm start of the tube network: fit the centre to a declared path first (DESIGN.md §5).
+
+Tasks with long horizons, obstacles between the targets or premises that must be avoided
+(``G (A -> F B)``: every touch of A creates an obligation) have many local minima in which the
+robustness gradient of a tube starting at x0 gets stuck. The case settings may therefore
+give a path of timed waypoints through the regions in task order,
+
+```yaml
+training:
+  warm_start:
+    epochs: 3000           # Adam steps of the fit (default 3000)
+    learning_rate: 0.01    # of the fit (default training.learning_rate)
+    timescale: 2           # optional: first layer re-initialised as steps of 2-20 s
+    radius: 0.04           # radius the fit aims for (default 1.5 tube.r_min)
+    waypoints:
+      - {t: 0, at: S}                     # a region name: its centre
+      - {t: 30, at: [0.9, 1.35]}          # a point (one agent's components, or the flat signal)
+      - {t: 70, at: T1, hold: 2}          # stay there for 2 s
+      - {t: 90, at: [[0, 0], [1, 1]]}     # agents: one point (or region name) per agent
+      - {t: 99, formation: {centre: [3.5, 3.5], scale: 0.6}}   # agents: x0's shape about
+                                          # its centroid, scaled, moved to centre
+```
+
+and the network is first fitted (least squares on a grid at least as fine as the collocation
+grid) to the C1 cubic Hermite path through them — zero velocity at the first and last
+waypoint, at a held one and at one marked ``stop: true``, Catmull-Rom tangents elsewhere —
+with c(0) pinned to x0 and the radius fitted to a constant. Training then starts from that
+network (with a small learning rate: Adam's first steps move every weight by about the
+learning rate, enough to undo a fit). The path is only an initial guess: it need not satisfy
+the task, nothing about it is trusted, and the verifier checks the trained tube against the
+full formula as always.
+
+Hook (in :func:`pinstt.tube.train.train`, right after the network is built, before the
+optimizer is made; time it with the training if wanted)::
+
+    net = build_network(spec, case).to(dtype)
+    if settings.get("warm_start"):
+        from pinstt.tube.warm_start import warm_start
+        warm_start(net, spec, case, coll, stream=stream if progress else None)
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from pinstt.config import CaseConfig
+from pinstt.errors import ConfigError
+from pinstt.stl import ir
+from pinstt.tube.collocation import Collocation
+from pinstt.tube.network import TubeNet
+
+DEFAULT_EPOCHS = 3000
+
+
+@dataclass
+class WarmStartReport:
+    """What the fit achieved: the path's own peak speed and the fit's residuals."""
+
+    epochs: int
+    seconds: float
+    path_peak_speed: float
+    max_centre_error: float
+    max_radius_error: float
+    peak_speed: float
+    waypoints: list[tuple[float, list[float]]] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """The centre is at ``point`` over [t, t + hold]; ``stop``: zero velocity there."""
+
+    t: float
+    point: np.ndarray
+    hold: float = 0.0
+    stop: bool = False
+
+
+def _where(case: CaseConfig, i: int) -> str:
+    return f"{case.path}: key 'training.warm_start.waypoints.{i}'"
+
+
+def _region_centre(spec: ir.Spec, name: str, where: str) -> np.ndarray:
+    regions = dict(spec.regions)
+    if name not in regions:
+        raise ConfigError(f"{where}: unknown region {name!r} (declared: {', '.join(regions)})")
+    shapes = ir.shapes_of(regions[name])
+    if len(shapes) != 1 or not isinstance(shapes[0], (ir.Ball, ir.Box)):
+        raise ConfigError(f"{where}: region {name!r} is not a single ball or box; give a point")
+    return np.asarray(shapes[0].center, dtype=float)
+
+
+def _agent_point(spec: ir.Spec, value: Any, where: str) -> np.ndarray:
+    """One agent's position from a region name or a point."""
+    if isinstance(value, str):
+        return _region_centre(spec, value, where)
+    point = np.asarray(value, dtype=float)
+    if point.shape != (spec.layout.agent_dim,):
+        raise ConfigError(f"{where}: expected {spec.layout.agent_dim} numbers per agent, got "
+                          f"{value!r}")
+    return point
+
+
+def resolve_point(spec: ir.Spec, x0: np.ndarray, entry: dict[str, Any], where: str) -> np.ndarray:
+    """The flat (dim,) centre a waypoint entry names."""
+    layout = spec.layout
+    k, n = layout.n_agents, layout.agent_dim
+    if ("at" in entry) == ("formation" in entry):
+        raise ConfigError(f"{where}: give exactly one of 'at' and 'formation'")
+    if "formation" in entry:
+        form = entry["formation"]
+        if k < 2 or not isinstance(form, dict) or "centre" not in form:
+            raise ConfigError(f"{where}: 'formation: {{centre: [...], scale: s}}' needs a "
+                              "multi-agent spec and a centre")
+        centre = _agent_point(spec, form["centre"], where)
+        shape = x0.reshape(k, n)
+        offsets = (shape - shape.mean(0)) * float(form.get("scale", 1.0))
+        return (centre + offsets).reshape(-1)
+    at = entry["at"]
+    if k >= 2 and isinstance(at, list) and len(at) == k \
+            and all(isinstance(a, (str, list)) for a in at):
+        return np.concatenate([_agent_point(spec, a, where) for a in at])
+    if isinstance(at, str):
+        if k >= 2:
+            raise ConfigError(f"{where}: a multi-agent waypoint needs one region or point per "
+                              "agent (or 'formation:')")
+        return _region_centre(spec, at, where)
+    point = np.asarray(at, dtype=float)
+    if point.shape != (layout.dim,):
+        raise ConfigError(f"{where}: expected {layout.dim} numbers, got {at!r}")
+    return point
+
+
+def parse_waypoints(spec: ir.Spec, case: CaseConfig, x0: np.ndarray) -> list[Waypoint]:
+    """The declared waypoints, checked: times increasing, inside [0, t_f]."""
+    settings = case.training["warm_start"]
+    entries = settings.get("waypoints") or []
+    if len(entries) < 1:
+        raise ConfigError(f"{case.path}: key 'training.warm_start.waypoints' needs at least one "
+                          "waypoint")
+    out: list[Waypoint] = []
+    end = -math.inf
+    for i, entry in enumerate(entries):
+        where = _where(case, i)
+        t, hold = float(entry["t"]), float(entry.get("hold", 0.0))
+        if t < end or t + hold > spec.horizon + 1e-9:
+            raise ConfigError(f"{where}: time {t:g} (hold {hold:g}) must follow the previous "
+                              f"waypoint's end ({end:g}) and stay within the horizon "
+                              f"{spec.horizon:g} s")
+        out.append(Waypoint(t, resolve_point(spec, x0, entry, where), hold,
+                            bool(entry.get("stop", False)) or hold > 0))
+        end = t + hold
+    return out
+
+
+def hermite_path(waypoints: list[Waypoint], t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and velocity ``(N, dim)`` of the C1 cubic Hermite path at times ``t: (N,)``.
+
+    Knots are every waypoint's arrival and (if held) departure; the path is constant before the
+    first knot, after the last, and over each hold. Tangents: zero at the ends, at held and
+    ``stop`` waypoints; elsewhere Catmull-Rom ``(p_{k+1} - p_{k-1}) / (t_{k+1} - t_{k-1})``.
+    """
+    times, points, still = [], [], []
+    for w in waypoints:
+        times.append(w.t)
+        points.append(w.point)
+        still.append(w.stop)
+        if w.hold > 0:
+            times.append(w.t + w.hold)
+            points.append(w.point)
+            still.append(True)
+    times_a, pts = np.asarray(times), np.stack(points)
+    m = len(times_a)
+    tang = np.zeros_like(pts)
+    for k in range(1, m - 1):
+        if not still[k]:
+            tang[k] = (pts[k + 1] - pts[k - 1]) / (times_a[k + 1] - times_a[k - 1])
+    pos = np.repeat(pts[:1], len(t), axis=0)
+    vel = np.zeros_like(pos)
+    pos[t >= times_a[-1]] = pts[-1]
+    for k in range(m - 1):
+        t0, t1 = times_a[k], times_a[k + 1]
+        sel = (t >= t0) & (t < t1) if k < m - 2 else (t >= t0) & (t <= t1)
+        if t1 <= t0 or not np.any(sel):
+            continue
+        h = t1 - t0
+        s = ((t[sel] - t0) / h)[:, None]
+        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+        h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+        pos[sel] = h00 * pts[k] + h10 * h * tang[k] + h01 * pts[k + 1] + h11 * h * tang[k + 1]
+        d00, d10 = (6 * s**2 - 6 * s) / h, 3 * s**2 - 4 * s + 1
+        d01, d11 = (-6 * s**2 + 6 * s) / h, 3 * s**2 - 2 * s
+        vel[sel] = d00 * pts[k] + d10 * tang[k] + d01 * pts[k + 1] + d11 * tang[k + 1]
+    return pos, vel
+
+
+def spread_first_layer(net: TubeNet, timescale: float, seed: int) -> None:
+    """Re-initialise the first hidden layer as smooth steps ``act(w (s - s_j))`` at centres s_j
+    evenly over the horizon, with transition times log-uniform in [timescale, 10 timescale]
+    seconds. A default-initialised layer varies on the scale of the whole horizon, and an MLP
+    fits a path with features a few seconds long only very slowly from there."""
+    layer = net.hidden[0]
+    width = layer.weight.shape[0]
+    gen = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        centres = torch.linspace(-1.0, 1.0, width)[torch.randperm(width, generator=gen)]
+        seconds = timescale * 10.0 ** torch.rand(width, generator=gen)
+        sign = torch.where(torch.rand(width, generator=gen) < 0.5, -1.0, 1.0)
+        # tanh(w (s - s_j)) rises over ds ~ 2 / w, i.e. dt = t_f / w, with s = 2 t / t_f - 1
+        w = sign * net.t_final / seconds
+        layer.weight.copy_(w[:, None].to(layer.weight.dtype))
+        layer.bias.copy_((-w * centres).to(layer.bias.dtype))
+
+
+def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation, *,
+               stream: Any = None) -> WarmStartReport:
+    """Fit ``net`` (in place) to the case's ``training.warm_start`` path; return the residuals."""
+    from pinstt.tube.train import initial_state
+
+    start = time.perf_counter()
+    settings = case.training["warm_start"]
+    if not isinstance(settings, dict):
+        raise ConfigError(f"{case.path}: key 'training.warm_start' needs waypoints (see "
+                          "pinstt/tube/warm_start.py)")
+    x0 = initial_state(spec, case)
+    waypoints = parse_waypoints(spec, case, x0)
+    if settings.get("timescale"):
+        spread_first_layer(net, float(settings["timescale"]), int(case.training["seed"]))
+    epochs = int(settings.get("epochs", DEFAULT_EPOCHS))
+    radius = float(settings.get("radius", 1.5 * float(case.tube["r_min"])))
+    lr = float(settings.get("learning_rate", case.training["learning_rate"]))
+    # a finer grid than the collocation one, so fast moves between grid points are fitted too
+    t_np = np.linspace(0.0, spec.horizon, max(len(coll.t), 4 * int(spec.horizon) + 1))
+    target, vel = hermite_path(waypoints, t_np)
+    path_speed = float(np.max(np.linalg.norm(vel, axis=-1)))
+    dtype = net.c_scale.dtype
+    t = torch.as_tensor(t_np, dtype=dtype)
+    goal = torch.as_tensor(target, dtype=dtype)
+    goal_v = torch.as_tensor(vel, dtype=dtype)
+    x0_t = torch.as_tensor(x0, dtype=dtype)
+    scale = net.c_scale
+    l_c = float(case.tube["L_c"]) * (1.0 - float(case.tube["rate_margin"]))
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(epochs, 1), eta_min=lr * 0.02)
+    # the velocity term compares velocities over a tenth of the horizon, so it weighs about as
+    # much as the position term; the radius term is relative; c(0) = x0 (the start condition)
+    # weighs ten times the whole path
+    v_weight = 0.1 * (spec.horizon / 10) ** 2
+    for epoch in range(1, epochs + 1):
+        opt.zero_grad(set_to_none=True)
+        c, r, dc, _ = net(t)
+        err = (c - goal) / scale
+        speed = torch.sqrt((dc * dc).sum(-1) + 1e-12)
+        loss = ((err * err).sum(-1).mean()
+                + v_weight * (((dc - goal_v) / scale) ** 2).sum(-1).mean()
+                + 1e-2 * ((r - radius) ** 2).mean() / max(radius, 1e-3) ** 2
+                + torch.relu(speed - l_c).mean()
+                + 10.0 * (((c[0] - x0_t) / scale) ** 2).sum())
+        loss.backward()
+        opt.step()
+        sched.step()
+        if stream is not None and epoch % 250 == 0:
+            stream.write(f"\r  warm start {epoch:5d}  fit loss {float(loss.detach()):.3e}   ")
+            stream.flush()
+    if stream is not None:
+        stream.write("\n")
+    with torch.no_grad():
+        c, r, dc, _ = net(t)
+        report = WarmStartReport(
+            epochs, time.perf_counter() - start, path_speed,
+            float((c - goal).norm(dim=-1).max()), float((r - radius).abs().max()),
+            float(dc.norm(dim=-1).max()), [(w.t, w.point.tolist()) for w in waypoints])
+    return report
