@@ -70,9 +70,10 @@ def test_interval_lower_bound_is_below_every_signal_in_the_tube(case) -> None:
         lo, hi = bounds.lo[:valid], bounds.hi[:valid]
         got = rho[:valid]
         finite = np.isfinite(got)
-        assert np.all(lo[finite] <= got[finite] + 1e-9)
-        assert np.all(got[finite] <= hi[finite] + 1e-9)
-        assert np.all(half_open.lo[:valid][finite] <= got[finite] + 1e-9)
+        tol = 1e-9 * np.maximum(1.0, np.abs(got[finite]))  # float rounding of large values
+        assert np.all(lo[finite] <= got[finite] + tol)
+        assert np.all(got[finite] <= hi[finite] + tol)
+        assert np.all(half_open.lo[:valid][finite] <= got[finite] + tol)
     # the closed-window lower end can only be lower than the half-open one
     assert np.all(bounds.lo <= half_open.lo + 1e-12)
 
