@@ -184,8 +184,12 @@ def _controller_checks(case: CaseConfig, spec: ir.Spec, x0: np.ndarray, c0: np.n
                        {"e_v0": ev.tolist(), "p_v": p_v})]
     # strict forms: ||p_v|| over every axis of the per-axis funnel, and the bounds scaled by
     # Psi(1), the fraction of vbar / taubar the controller reaches at an error's limit
-    f1 = check_velocity(min(v_stage1), l_c, l_r, p_v, psi=psi)
-    out.append(CheckResult("feas1", "Psi(1) vbar >= L_c + L_r + ||p_v|| (eqn:feas1, p_v per axis)",
+    # each agent tracks its own ball, so its own axes' funnel widths count (||c_i'|| <= ||c'||)
+    blocks = np.asarray(p_v).reshape(spec.layout.n_agents, spec.layout.agent_dim)
+    widest = blocks[int(np.argmax(np.linalg.norm(blocks, axis=1)))]
+    f1 = check_velocity(min(v_stage1), l_c, l_r, widest, psi=psi)
+    out.append(CheckResult("feas1", "Psi(1) vbar >= L_c + L_r + ||p_v|| (eqn:feas1, p_v per axis "
+                                    "of one agent)",
                            f1.passed, f1.detail["required"], f1.detail["available"], f1.margin, {},
                            f1.detail))
     f2 = check_input(taubar, p_v=p_v, q_v=ctrl["q_v"], mu_v=ctrl["mu_v"],
