@@ -8,5 +8,7 @@ cases:
   - stlfrag-1
   - stlfrag-2
   - omnibot
+  - formation
+  - franka
 # extra arguments for `pinstt train` (e.g. "--quiet")
 train_args: "--quiet"
