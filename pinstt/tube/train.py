@@ -144,7 +144,13 @@ class TubeObjective:
         if self.mode == "sampled":
             dirs = unit_sphere(coll.theta) * coll.lam[:, None]
             self.offsets = torch.as_tensor(dirs, dtype=dtype)  # (M, n)
-        self.eta_hat = 0.0
+        # the paper's margin eta_hat = -L eps for the sampled mode (Theorem 3.3); the interval
+        # mode needs none, its bound holds for every signal in the tube
+        self.eta_hat, self.lipschitz = 0.0, 0.0
+        if self.mode == "sampled":
+            self.lipschitz = theorem_lipschitz(spec, case, coll.eps, float(tube.get("r_max") or 1.0))
+            eta = tube.get("eta_hat", "paper")
+            self.eta_hat = -self.lipschitz * coll.eps if eta == "paper" else -float(eta)
         self.goals = training_goals(spec.formula, spec.layout, initial_state(spec, case))
         # the rate and radius hinges also act at fresh random times each epoch, so the tube
         # cannot meet them on the grid and break them in between (the verifier would refuse)
@@ -217,21 +223,27 @@ def reachability_bound(spec: ir.Spec, case: CaseConfig, coll: Collocation) -> fl
     return float(tube_robustness(spec, c, r, coll.spacing).hi)
 
 
+def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, coll: Collocation) -> None:
+    """Raise InfeasibleError at once when :func:`reachability_bound` is negative."""
+    best_possible = reachability_bound(spec, case, coll)
+    if best_possible >= 0:
+        return
+    rate = float(case.tube["L_c"]) + float(case.tube["L_r"])
+    error = InfeasibleError(
+        "specification cannot be achieved within the declared limits: no signal that starts "
+        f"at the initial state and moves at most L_c + L_r = {rate:g} m/s can satisfy it (its "
+        f"robustness is at most {best_possible:+.4f}). Move the targets, widen the time "
+        "windows, or raise tube.L_c / tube.L_r (and the robot limits they rest on).")
+    error.report = TrainReport(0, 0.0, {}, best_possible, 0.0, 0.0,  # type: ignore[attr-defined]
+                               [{"epoch": 0, "reachability_upper_bound": best_possible}])
+    raise error
+
+
 def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool = True,
           stream: Any = sys.stderr) -> tuple[TubeNet, TrainReport]:
     """Train a tube for ``spec``; raise InfeasibleError when the loss stalls above zero."""
     settings = case.training
-    best_possible = reachability_bound(spec, case, coll)
-    if best_possible < 0:
-        rate = float(case.tube["L_c"]) + float(case.tube["L_r"])
-        error = InfeasibleError(
-            "specification cannot be achieved within the declared limits: no signal that starts "
-            f"at the initial state and moves at most L_c + L_r = {rate:g} m/s can satisfy it (its "
-            f"robustness is at most {best_possible:+.4f}). Move the targets, widen the time "
-            "windows, or raise tube.L_c / tube.L_r (and the robot limits they rest on).")
-        error.report = TrainReport(0, 0.0, {}, best_possible, 0.0, 0.0,  # type: ignore[attr-defined]
-                                   [{"epoch": 0, "reachability_upper_bound": best_possible}])
-        raise error
+    refuse_if_unreachable(spec, case, coll)
     torch.set_num_threads(int(settings["threads"]))
     torch.manual_seed(int(settings["seed"]))
     dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
@@ -241,13 +253,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
 
         warm_start(net, spec, case, coll, stream=stream if progress else None)
     objective = TubeObjective(spec, case, coll, dtype)
-    if objective.mode == "sampled":
-        r_bar = float(case.tube.get("r_max") or 1.0)
-        lip = theorem_lipschitz(spec, case, coll.eps, r_bar)
-        eta = case.tube.get("eta_hat", "paper")
-        objective.eta_hat = -lip * coll.eps if eta == "paper" else -float(eta)
-    else:
-        lip = 0.0
+    lip = objective.lipschitz
     weights = settings["weights"]
     opt = torch.optim.Adam(net.parameters(), lr=float(settings["learning_rate"]))
     # halve the step when the exact loss plateaus: hinges then settle at exactly zero
