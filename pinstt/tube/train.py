@@ -248,6 +248,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     torch.manual_seed(int(settings["seed"]))
     dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
     net = build_network(spec, case).to(dtype)
+    t0 = time.perf_counter()  # the warm start counts as training time
     if settings.get("warm_start"):  # fit the centre to the case's waypoint path first
         from pinstt.tube.warm_start import warm_start
 
@@ -259,7 +260,6 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     # halve the step when the exact loss plateaus: hinges then settle at exactly zero
     plateau = torch.optim.lr_scheduler.ReduceLROnPlateau(
         opt, factor=0.5, patience=max(1, int(settings["patience"]) // 5), threshold=1e-3)
-    t0 = time.perf_counter()
     # soft_temperature is relative to the workspace size: gaps between sub-formulas are
     # metres apart, and log-sum-exp only mixes terms within a few temperatures of each other
     temperature = float(settings["soft_temperature"]) * float(np.max(net.c_scale.numpy()))
