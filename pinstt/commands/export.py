@@ -54,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
         "format_version": str(meta["format_version"]),
         "pinstt_version": meta["pinstt_version"],
     }
-    grid = np.arange(0.0, cert["horizon"] + 1e-9, cert["grid_spacing"])
+    # dense check: 8 points per grid cell, the cells' ends included
+    grid = np.linspace(0.0, cert["horizon"], 8 * int(round(cert["horizon"] / cert["grid_spacing"])) + 1)
     worst = export_onnx(net, args.output, metadata, grid, tolerance=float(cert["tolerance"]))
     from pinstt.commands.common import write_stage_log
 

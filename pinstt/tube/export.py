@@ -180,7 +180,8 @@ def export_onnx(net: TubeNet, path: str | os.PathLike[str], metadata: Mapping[st
 
 def _check_file(net: TubeNet, file: os.PathLike[str], times: np.ndarray,
                 tolerance: float) -> float:
-    """Run the written model with onnxruntime; return its largest difference from float64."""
+    """Run the written model with onnxruntime; return its largest difference from float64
+    (``||c32 - c|| + |r32 - r|`` and the rates' largest component error)."""
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
@@ -198,16 +199,25 @@ def _check_file(net: TubeNet, file: os.PathLike[str], times: np.ndarray,
     for batch in batches:
         t32 = batch.astype(np.float32)
         got = sess.run(list(OUTPUT_NAMES), {"t": t32})
-        ref = _reference(net, t32.astype(np.float64))
+        # the reference is the certified network at the *requested* time: the float32
+        # rounding of t is part of what a deployed model gets wrong
+        ref = _reference(net, batch.astype(np.float64))
         for name, g, r in zip(OUTPUT_NAMES, got, ref):
             if g.shape != r.shape:
                 raise CertificateError(f"exported ONNX output {name} has shape {g.shape}, "
                                        f"expected {r.shape}")
-            diff = np.abs(g.astype(np.float64) - r)
+        # what the certificate's tolerance must cover: every deployed ball lies in the certified
+        # ball inflated by ||c32 - c|| + |r32 - r| (2-norm over the whole centre, which bounds
+        # every agent's own); the rates are compared per component
+        cover = (np.linalg.norm(got[0].astype(np.float64) - ref[0], axis=-1)
+                 + np.abs(got[1].astype(np.float64) - ref[1]))
+        rates = np.maximum(np.abs(got[2].astype(np.float64) - ref[2]).max(axis=-1),
+                           np.abs(got[3].astype(np.float64) - ref[3]))
+        for label, diff in (("centre + radius", cover), ("rates", rates)):
             diff = np.where(np.isnan(diff), np.inf, diff)
             if diff.size and float(diff.max()) > worst:
-                k = int(np.unravel_index(np.argmax(diff), diff.shape)[0])
-                worst, where = float(diff.max()), f"output {name} at t={float(t32[k]):.6g}"
+                k = int(np.argmax(diff))
+                worst, where = float(diff.max()), f"{label} at t={float(batch[k]):.6g}"
     if not worst <= tolerance:
         raise CertificateError(
             f"exported ONNX model differs from the float64 network by {worst:.3g} "

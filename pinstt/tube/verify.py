@@ -25,7 +25,7 @@ import numpy as np
 from pinstt.config import CaseConfig, per_axis
 from pinstt.stl import ir
 from pinstt.stl.printer import format_formula
-from pinstt.stl.semantics import Bounds
+from pinstt.stl.semantics import Bounds, check_length
 from pinstt.stl.tube_bounds import tube_robustness_signal
 from pinstt.tube.bounds import evaluate, net_params, prove
 from pinstt.tube.collocation import check_grid_spacing
@@ -109,6 +109,7 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
     spacing = float(tube["grid_spacing"])
     n_steps = check_grid_spacing(spec, spacing, str(case.path))
     grid = np.arange(n_steps + 1) * spacing
+    check_length(spec.formula, grid.size, spacing)  # a formula longer than the horizon: refuse
     c, r, dc, dr = evaluate(params, grid)
     inflation = (l_c + l_r) * spacing / 2
     agents, block = spec.layout.n_agents, spec.layout.agent_dim
@@ -133,9 +134,9 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
     x0 = initial_state(spec, case)
     dist0 = float(np.max(np.linalg.norm((x0 - c[0]).reshape(agents, block), axis=-1)))
     checks.append(CheckResult(
-        "start", "x0 inside the tube at t = 0: ||x0 - c(0)|| < r(0) (every agent)",
-        dist0 < float(r[0]),
-        float(r[0]), dist0, float(r[0]) - dist0, {"t": 0.0},
+        "start", "x0 inside the tube at t = 0: ||x0 - c(0)|| < r(0) - tolerance (every agent)",
+        dist0 < float(r[0]) - tol,
+        float(r[0]) - tol, dist0, float(r[0]) - tol - dist0, {"t": 0.0},
         {"x0": x0.tolist(), "c0": c[0].tolist(), "r0": float(r[0])}))
     checks.extend(_controller_checks(case, spec, x0, c[0], float(r[0]), l_c, l_r))
 
