@@ -16,6 +16,9 @@ tube:
   grid_spacing: 0.05
   width: 32
   depth: 2
+training:
+  learning_rate: 0.04           # tuned: median 1.1 s over 6 seeds, none failing (defaults 0.03 / 0.25)
+  soft_temperature: 0.2
 controller:
   psi: {kind: tanh_cubic, gain: 5}
   p_v: 0.28                     # per axis: ||p_v|| = 0.485 keeps feas1 (2 >= 1 + 0.5 + ||p_v||) true
