@@ -1,5 +1,6 @@
 # Quadrotor reach-avoid (paper Sec. 5.2): limits v 2 m/s, a 4 m/s^2 per axis, L_c 1, L_r 0.5,
-# funnel (0.4 - 0.002) e^{-2t} + 0.002, Psi = tanh(5 x^3), abar_r = 2.5.
+# funnel (0.4 - 0.002) e^{-2t} + 0.002 in the paper (here p_v 0.28, q_v 0.05: see below),
+# Psi = tanh(5 x^3), abar_r = 2.5.
 description: Quadrotor reach-avoid, paper Sec. 5.2
 spec: quadrotor.stl
 system:
@@ -23,7 +24,9 @@ controller:
   psi: {kind: tanh_cubic, gain: 5}
   p_v: 0.28                     # per axis: ||p_v|| = 0.485 keeps feas1 (2 >= 1 + 0.5 + ||p_v||) true
                                 # on all three axes; the paper states 0.4 with a scalar reading
-  q_v: 0.002
+  q_v: 0.05                      # the paper has 0.002, but one 0.01 s step at ubar moves v by 0.04:
+                                # a floor below that cannot be held in discrete time (e_v left the
+                                # funnel 28-fold and u chattered at +-ubar); 0.05 holds (max 0.41)
   mu_v: 2.0
   a_r_bar: 2.5
 scenarios:

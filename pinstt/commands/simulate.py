@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -64,8 +63,27 @@ def run(args: argparse.Namespace) -> int:
         result, args.output, inputs={"spec": case.spec_path, "case": case.path, "tube": args.tube},
         seed=case.scenarios[args.scenario].get("seed"), extra_meta={"scenario": args.scenario,
                                                                     "case": case.name})
-    summary = json.loads(Path(summary_path).read_text())
-    print(f"{mcap_path}: scenario '{args.scenario}', {rollouts} rollout(s)")
-    print(json.dumps({k: summary[k] for k in summary if k not in ("meta", "feasibility")},
-                     indent=2, default=str)[:3000], file=sys.stdout)
+    summary = json.loads(Path(summary_path).read_text())["summary"]
+    print(format_summary(mcap_path, args.scenario, summary))
     return 0
+
+
+def format_summary(mcap_path: Path, scenario: str, s: dict) -> str:
+    """A few lines a person reads: tube, input bound, task, timing (the JSON has the rest)."""
+    stl, tube, inp, fun = s["stl"], s["tube"], s["input"], s["funnel"]
+    step = s["timing"].get("single_rollout_step_us") or {}
+    lines = [
+        f"{mcap_path}: scenario '{scenario}', {s['rollouts']} rollout(s), {s['steps']} steps "
+        f"of {s['dt']:g} s",
+        f"  tube:   {tube['exits']} exits, min margin r - ||x - c|| = {tube['min_margin']:.4g} m",
+        f"  input:  max |u_i|/ubar_i = {inp['max_abs_over_limit']:.3f}, "
+        f"{inp['violations']} violations",
+        f"  task:   {stl['satisfied_count']}/{s['rollouts']} satisfied, min robustness "
+        f"{stl['min_robustness']:+.4g}",
+        f"  funnel: max |e_v|/gamma_v = {fun['max_abs_e_v_over_gamma']:.3g} "
+        f"({fun['rollouts_outside']} rollout(s) left it)",
+    ]
+    if step:
+        lines.append(f"  controller: {step['median']:.2f} us/step median, {step['p99']:.2f} p99")
+    lines.append(f"  summary: {Path(mcap_path).with_suffix('.json')}")
+    return "\n".join(lines)
