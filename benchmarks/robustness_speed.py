@@ -15,11 +15,10 @@ import statistics
 import sys
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
 
 import numpy as np
 
-from pinstt.stl import ir, parse
+from pinstt.stl import ir, parse, rtamt_bridge
 from pinstt.stl.printer import format_formula
 from pinstt.stl.semantics import robustness, robustness_signal
 
@@ -44,49 +43,9 @@ def make_signal(n: int, seed: int = 0) -> np.ndarray:
     return np.sum(amp[:, None, :] * np.sin(freq[:, None, :] * t[None, :, None] + phase[:, None, :]), axis=0)
 
 
-def rtamt_text(f: ir.Formula, layout: ir.SignalLayout) -> str:
-    """``f`` in rtamt's STL syntax (box regions as ``abs`` predicates), bounds in seconds."""
-    names = layout.names()
-    if isinstance(f, ir.InRegion) and isinstance(f.region, ir.Box):
-        parts = [f"(abs({names[i]} - {c!r}) <= {h!r})"
-                 for i, (c, h) in enumerate(zip(f.region.center, f.region.half))]
-        return "(" + " and ".join(parts) + ")"
-    if isinstance(f, ir.Linear):
-        terms = [repr(f.offset)] + [f"{w!r}*{names[i]}" for i, w in f.weights]
-        return f"(({' + '.join(terms)}) >= 0)"
-    if isinstance(f, ir.Not):
-        return f"(not {rtamt_text(f.arg, layout)})"
-    if isinstance(f, (ir.And, ir.Or)):
-        op = " and " if isinstance(f, ir.And) else " or "
-        return "(" + op.join(rtamt_text(a, layout) for a in f.args) + ")"
-    iv = f"[{f.interval.a!r},{f.interval.b!r}]" if isinstance(f, ir.TEMPORAL) else ""
-    if isinstance(f, ir.Eventually):
-        return f"(eventually{iv} {rtamt_text(f.arg, layout)})"
-    if isinstance(f, ir.Always):
-        return f"(always{iv} {rtamt_text(f.arg, layout)})"
-    if isinstance(f, ir.Until):
-        return f"({rtamt_text(f.lhs, layout)} until{iv} {rtamt_text(f.rhs, layout)})"
-    raise TypeError(f"no rtamt form for {format_formula(f, layout)}")
-
-
 def rtamt_monitor(spec: ir.Spec) -> Callable[[np.ndarray], np.ndarray]:
     """A function evaluating ``spec`` at every sample with rtamt (parsed once): (N, dim) -> (N,)."""
-    import rtamt
-
-    mon = rtamt.StlDiscreteTimeSpecification()
-    for name in spec.layout.names():
-        mon.declare_var(name, "float")
-    mon.unit = "s"
-    mon.set_sampling_period(DT, "s", 0.1)
-    mon.spec = rtamt_text(spec.formula, spec.layout)
-    mon.parse()
-
-    def evaluate(x: np.ndarray) -> np.ndarray:
-        data: dict[str, Any] = {"time": [k * DT for k in range(x.shape[0])]}
-        data.update({n: x[:, j].tolist() for j, n in enumerate(spec.layout.names())})
-        return np.array([v for _, v in mon.evaluate(data)], dtype=float)
-
-    return evaluate
+    return rtamt_bridge.rtamt_monitor(spec.formula, spec.layout, DT)
 
 
 def timed(fn: Callable[[], float], repeats: int) -> tuple[float, float]:

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from pinstt.stl import ir, parse
 from pinstt.stl.printer import format_formula
+from pinstt.stl.rtamt_bridge import rtamt_monitor, to_rtamt
 from pinstt.stl.semantics import robustness, robustness_signal
 from stl_strategies import formulas, linear_predicates
 
@@ -25,41 +26,9 @@ oracle_formulas = formulas(leaves, grid_bound, max_leaves=8,
                            ops=("not", "and", "or", "implies", "F", "G", "U"))
 
 
-def rtamt_text(f: ir.Formula) -> str:
-    """``f`` in rtamt's STL syntax, fully parenthesised, bounds in seconds."""
-    names = LAYOUT.names()
-    if isinstance(f, ir.Linear):
-        terms = [repr(f.offset)] + [f"{w!r}*{names[i]}" for i, w in f.weights]
-        return f"(({' + '.join(terms)}) >= 0)"
-    if isinstance(f, ir.Not):
-        return f"(not {rtamt_text(f.arg)})"
-    if isinstance(f, (ir.And, ir.Or)):
-        op = " and " if isinstance(f, ir.And) else " or "
-        return "(" + op.join(rtamt_text(a) for a in f.args) + ")"
-    if isinstance(f, ir.Implies):
-        return f"({rtamt_text(f.lhs)} implies {rtamt_text(f.rhs)})"
-    iv = f"[{f.interval.a!r},{f.interval.b!r}]"
-    if isinstance(f, ir.Eventually):
-        return f"(eventually{iv} {rtamt_text(f.arg)})"
-    if isinstance(f, ir.Always):
-        return f"(always{iv} {rtamt_text(f.arg)})"
-    if isinstance(f, ir.Until):
-        return f"({rtamt_text(f.lhs)} until{iv} {rtamt_text(f.rhs)})"
-    raise TypeError(f"no rtamt form for {f!r}")
-
-
 def rtamt_signal(f: ir.Formula, x: np.ndarray) -> np.ndarray:
     """rtamt's robustness of ``f`` at every sample of ``x`` (N, 2), sampling period DT seconds."""
-    spec = rtamt.StlDiscreteTimeSpecification()
-    for name in LAYOUT.names():
-        spec.declare_var(name, "float")
-    spec.unit = "s"
-    spec.set_sampling_period(DT, "s", 0.1)
-    spec.spec = rtamt_text(f)
-    spec.parse()
-    data = {"time": [k * DT for k in range(x.shape[0])]}
-    data.update({name: x[:, j].tolist() for j, name in enumerate(LAYOUT.names())})
-    return np.array([v for _, v in spec.evaluate(data)], dtype=float)
+    return rtamt_monitor(f, LAYOUT, DT)(x)
 
 
 @st.composite
@@ -95,3 +64,12 @@ def test_until_agrees_with_rtamt_by_hand() -> None:
     f = parse("signal x, y\nhorizon 1\nspec x >= 0 U[0.5,0.5] y >= 0\n").formula
     x = np.array([[3.0, -5.0], [2.0, 1.0], [-1.0, 4.0], [5.0, 0.0]])
     assert robustness_signal(f, LAYOUT, x, DT)[0] == rtamt_signal(f, x)[0] == 2.0
+
+
+def test_box_regions_translate_to_abs_predicates() -> None:
+    spec = parse("signal x, y\nhorizon 2\nregion B = corners([0, -1], [1, 1])\n"
+                 "spec F[0,1] B & G[0,2] !B\n")
+    assert "abs(x - 0.5) <= 0.5" in to_rtamt(spec.formula, spec.layout)
+    x = np.random.default_rng(3).uniform(-2, 2, size=(9, 2))
+    ours = robustness(spec, x, DT)
+    assert abs(ours - rtamt_monitor(spec.formula, spec.layout, DT)(x)[0]) <= TOL
