@@ -219,8 +219,3 @@ def per_axis(value: Any, n: int, key: str, path: Path) -> list[float]:
     if len(value) != n:
         raise ConfigError(f"{path}: key '{key}' has {len(value)} entries, expected 1 or {n}")
     return [float(v) for v in value]
-
-
-def case_path_for_spec(spec_path: str | Path) -> Path:
-    """The settings file conventionally beside a spec: ``specs/x.stl`` -> ``specs/x.yaml``."""
-    return Path(spec_path).with_suffix(".yaml")

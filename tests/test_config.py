@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from pinstt.cli import main
-from pinstt.config import DEFAULTS, SCHEMA, case_path_for_spec, load_case, per_axis
+from pinstt.config import DEFAULTS, SCHEMA, load_case, per_axis
 from pinstt.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,7 +74,6 @@ def test_overrides_win_over_the_file(tmp_path: Path) -> None:
 def test_spec_key_is_relative_to_the_settings_file(tmp_path: Path) -> None:
     case = load_case(write(tmp_path, "spec: other.stl\n" + MINIMAL))
     assert case.spec_path == tmp_path / "other.stl"
-    assert case_path_for_spec(tmp_path / "x.stl") == tmp_path / "x.yaml"
 
 
 def test_defaults_satisfy_the_schema(tmp_path: Path) -> None:

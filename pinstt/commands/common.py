@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
+from pinstt.artifacts import input_hash, sha256_file
 from pinstt.config import CaseConfig, load_case
+from pinstt.errors import ArtifactError
 from pinstt.stl import ir, parse_file
 
 
@@ -33,3 +36,12 @@ def write_stage_log(path: Path, meta: dict, topic: str, messages: list[dict]) ->
     with McapLog(path, metadata=meta) as log:
         for i, message in enumerate(messages):
             log.write(topic, float(i), message)
+
+
+def check_upstream(meta: dict[str, Any], path: Path, inputs: dict[str, Path]) -> None:
+    """Refuse an upstream artifact made from different spec/case files than the current ones."""
+    for name, current in inputs.items():
+        recorded = input_hash(meta, name)
+        if recorded is not None and recorded != sha256_file(current):
+            raise ArtifactError(f"{path}: was made from a different {name} ({current} changed "
+                                f"since); rebuild it (e.g. rerun snakemake)")

@@ -7,9 +7,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from pinstt.artifacts import input_hash, make_meta, sha256_file
-from pinstt.commands.common import add_case_argument, case_inputs, load_case_and_spec
-from pinstt.errors import ArtifactError, InfeasibleError
+from pinstt.artifacts import make_meta
+from pinstt.commands.common import (add_case_argument, case_inputs, check_upstream,
+                                    load_case_and_spec)
+from pinstt.errors import InfeasibleError
 from pinstt.tube.collocation import read_collocation
 from pinstt.tube.store import save_tube
 from pinstt.tube.train import TrainReport, train
@@ -22,15 +23,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log", type=Path, help="MCAP training log (default: beside the output)")
     parser.add_argument("--seed", type=int, help="override training.seed")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
-
-
-def check_upstream(meta: dict[str, Any], path: Path, inputs: dict[str, Path]) -> None:
-    """Refuse an upstream artifact made from different spec/case files than the current ones."""
-    for name, current in inputs.items():
-        recorded = input_hash(meta, name)
-        if recorded is not None and recorded != sha256_file(current):
-            raise ArtifactError(f"{path}: was made from a different {name} ({current} changed "
-                                f"since); rebuild it (e.g. rerun snakemake)")
 
 
 def write_training_log(path: Path, report: TrainReport, meta: dict[str, Any]) -> None:

@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 
 from pinstt.artifacts import make_meta, sha256_file, write_json
-from pinstt.commands.common import add_case_argument, case_inputs, load_case_and_spec
-from pinstt.commands.train import check_upstream
+from pinstt.commands.common import (add_case_argument, case_inputs, check_upstream,
+                                    load_case_and_spec)
 from pinstt.errors import CertificateError
 from pinstt.tube.store import load_tube
 from pinstt.tube.verify import Verification, verify_tube

@@ -328,11 +328,6 @@ def predicates(f: Formula) -> list[Predicate]:
     return [p for c in children(f) for p in predicates(c)]
 
 
-def shape_lipschitz(shape: Shape) -> float:
-    """Lipschitz constant of a region's signed distance w.r.t. the point (2-norm)."""
-    return 1.0  # signed distances (and max of them) are 1-Lipschitz
-
-
 def predicate_lipschitz(p: Predicate, layout: SignalLayout | None = None) -> float:
     """Lipschitz constant of the predicate function h w.r.t. the flat signal (2-norm).
 

@@ -31,7 +31,6 @@ from pinstt.tube.goals import training_goals
 from pinstt.tube.network import TubeNet
 from pinstt.tube.soft import SoftTorchOps
 
-TERMS = ("radius", "robustness", "speed", "radius_rate", "start")
 
 
 @dataclass

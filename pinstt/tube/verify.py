@@ -166,7 +166,6 @@ def _controller_checks(case: CaseConfig, spec: ir.Spec, x0: np.ndarray, c0: np.n
                             0.0, {}, {"applicable": False, "reason":
                                       "joint-space limits of the arm are checked in simulation"})]
     n = spec.layout.dim
-    vbar = per_axis(system["velocity_limit"], n, "system.velocity_limit", path)
     taubar = per_axis(system["acceleration_limit"], n, "system.acceleration_limit", path)
     # Stage I's vbar: controller.velocity_limit when given (it may be below the robot's limit)
     v_stage1 = np.asarray(per_axis(ctrl.get("velocity_limit", system["velocity_limit"]), n,
