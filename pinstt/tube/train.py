@@ -29,6 +29,7 @@ from pinstt.stl.tube_bounds import tube_robustness
 from pinstt.tube.collocation import Collocation, unit_sphere
 from pinstt.tube.goals import training_goals
 from pinstt.tube.network import TubeNet
+from pinstt.tube.task import initial_state, theorem_lipschitz  # noqa: F401 - re-exported
 from pinstt.tube.soft import SoftTorchOps
 
 
@@ -46,14 +47,6 @@ class TrainReport:
     history: list[dict[str, float]] = field(default_factory=list)
     snapshots: list[dict[str, Any]] = field(default_factory=list)
 
-
-def initial_state(spec: ir.Spec, case: CaseConfig) -> np.ndarray:
-    """The declared initial position x0 as a flat (dim,) array."""
-    x0 = np.asarray(case.system["initial_state"], dtype=float)
-    if x0.shape != (spec.layout.dim,):
-        raise ConfigError(f"{case.path}: key 'system.initial_state' has {x0.size} entries but the "
-                          f"spec's signal has {spec.layout.dim} ({', '.join(spec.layout.names())})")
-    return x0
 
 
 def workspace_scale(spec: ir.Spec, x0: np.ndarray) -> np.ndarray:
@@ -108,16 +101,6 @@ def start_fraction(case: CaseConfig, dim: int) -> float:
         lo, hi = (mid, hi) if float(psi(np.array(mid))) < 0.8 * allowed else (lo, mid)
     return lo
 
-
-def theorem_lipschitz(spec: ir.Spec, case: CaseConfig, eps: float, r_bar: float) -> float:
-    """The paper's L of Theorem 3.3 (``th:constr``) for the sampled mode's margin eta_hat = -L eps."""
-    l_rho = max((ir.predicate_lipschitz(p) for p in ir.predicates(spec.formula)), default=1.0)
-    l_rho = 1.0 if not math.isfinite(l_rho) else l_rho
-    n = spec.layout.agent_dim
-    l_s = math.sqrt(max(n - 1, 1))
-    l_mu = l_rho * r_bar * math.sqrt(l_s**2 + 1)
-    l_c, l_r = case.tube["L_c"], case.tube["L_r"]
-    return max(l_r, math.sqrt(l_mu**2 + l_rho**2 * (l_c + l_r) ** 2))
 
 
 class TubeObjective:

@@ -30,7 +30,7 @@ from pinstt.stl.tube_bounds import tube_robustness_signal
 from pinstt.tube.bounds import evaluate, net_params, prove
 from pinstt.tube.collocation import check_grid_spacing
 from pinstt.tube.network import TubeNet
-from pinstt.tube.train import initial_state, theorem_lipschitz
+from pinstt.tube.task import initial_state, theorem_lipschitz
 
 
 @dataclass

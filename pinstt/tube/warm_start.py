@@ -220,7 +220,7 @@ def spread_first_layer(net: TubeNet, timescale: float, seed: int) -> None:
 def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation, *,
                stream: Any = None) -> WarmStartReport:
     """Fit ``net`` (in place) to the case's ``training.warm_start`` path; return the residuals."""
-    from pinstt.tube.train import initial_state
+    from pinstt.tube.task import initial_state
 
     start = time.perf_counter()
     settings = case.training["warm_start"]
