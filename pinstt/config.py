@@ -41,6 +41,8 @@ SCHEMA: dict[str, Any] = _obj({
         "acceleration_limit": _VEC,
         "torque_limit": _VEC,
         "disturbance_bound": _VEC0,
+        "mass_ratio": {"oneOf": [_POS, {"type": "array", "items": _POS, "minItems": 2,
+                                        "maxItems": 2}]},
         "initial_state": _POINT,
         "initial_velocity": _POINT,
         "initial_joints": _POINT,
@@ -73,7 +75,7 @@ SCHEMA: dict[str, Any] = _obj({
         "soft_temperature": _NONNEG,
         "soft_decay": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
         "weights": _obj({k: _NONNEG for k in ("radius", "robustness", "speed", "radius_rate",
-                                               "start")}),
+                                               "start", "start_velocity")}),
         "warm_start": _obj({  # pinstt/tube/warm_start.py
             "epochs": {"type": "integer", "minimum": 0}, "radius": _POS, "learning_rate": _POS,
             "timescale": _POS,
@@ -85,6 +87,8 @@ SCHEMA: dict[str, Any] = _obj({
     }),
     "controller": _obj({
         "psi": _obj({"kind": {"type": "string"}, "gain": _POS}),
+        "law": {"enum": ["feedforward", "paper"]},
+        "kappa": {"type": "number", "exclusiveMinimum": 1},
         "p_v": _VEC, "q_v": _VEC, "mu_v": _VEC0, "a_r_bar": _VEC0,
         "velocity_limit": _VEC,
         "agent_radius": {"enum": ["shared", "joint_inner"]},
@@ -106,8 +110,8 @@ DEFAULTS: dict[str, Any] = {
                  "soft_temperature": 0.25, "soft_decay": 0.98,
                  "weights": {"radius": 1.0, "robustness": 1.0, "speed": 1.0, "radius_rate": 1.0,
                              "start": 1.0}},
-    "controller": {"psi": {"kind": "tanh_cubic", "gain": 5.0}, "p_v": 0.4, "q_v": 0.002,
-                   "mu_v": 2.0, "a_r_bar": 2.5},
+    "controller": {"psi": {"kind": "tanh_cubic", "gain": 5.0}, "law": "feedforward",
+                   "kappa": 1.5, "p_v": 0.4, "q_v": 0.002, "mu_v": 2.0},
     "simulation": {"dt": 0.01, "rollouts": 1},
     "scenarios": {"nominal": {"disturbance": "none"}},
 }

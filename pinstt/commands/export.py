@@ -21,6 +21,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log", type=Path, help="MCAP log of this run (default: beside the output)")
 
 
+def tracking_metadata(cert: dict) -> str:
+    """The certificate's tracking verdict in one plain line for the ONNX metadata."""
+    tr = cert.get("tracking") or {}
+    if tr.get("proven"):
+        return (f"proven ({tr.get('law')} law, dt {tr.get('dt')} s, wbar {tr.get('w_bar')}, "
+                f"mass ratio {tr.get('mass_ratio')}, |dv_r/dt| <= {tr.get('a_r_bar_proven')})")
+    short = "; ".join(f"{f['name']} short by {-float(f['margin']):.4g}"
+                      for f in tr.get("failed", []) if isinstance(f.get("margin"), (int, float)))
+    return f"NOT proven ({tr.get('reason') or short or 'no tracking part'})"
+
+
 def run(args: argparse.Namespace) -> int:
     cert = read_json(args.certificate, "certificate")
     if not cert.get("passed"):
@@ -51,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
         "L_c": repr(cert["L_c"]), "L_r": repr(cert["L_r"]),
         "horizon": repr(cert["horizon"]),
         "signal_names": signal_names,
+        "tracking": tracking_metadata(cert),
         "format_version": str(meta["format_version"]),
         "pinstt_version": meta["pinstt_version"],
     }

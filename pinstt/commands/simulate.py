@@ -27,6 +27,7 @@ def system_settings(case, spec) -> dict:  # noqa: ANN001 - CaseConfig, Spec
     """The ``system:`` keys the plant models read, with ``dim`` taken from the spec."""
     system = dict(case.system)
     system.pop("disturbance_bound", None)
+    system.pop("mass_ratio", None)
     system.pop("workspace", None)
     if system["model"] == "franka":
         return {k: v for k, v in system.items() if k in (

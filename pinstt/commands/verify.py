@@ -19,18 +19,42 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tube", required=True, type=Path, help="tube.pt")
     parser.add_argument("-o", "--output", required=True, type=Path, help="certificate.json")
     parser.add_argument("--log", type=Path, help="MCAP verification log (default: beside output)")
+    parser.add_argument("--require-tracking", action="store_true",
+                        help="exit 4 unless the tracking part is proven as well (the tube part "
+                             "alone is what a verified.onnx needs)")
 
 
 def summary(v: Verification) -> str:
     """One screen: each check with margin and pass/fail."""
-    lines = [f"{'check':<18} {'required':>12} {'proven':>12} {'margin':>12}  result"]
+    lines = [f"{'part':<9} {'check':<18} {'required':>12} {'proven':>12} {'margin':>12}  result"]
     for c in v.checks:
-        lines.append(f"{c.name:<18} {c.required:>12.5g} {c.proven:>12.5g} {c.margin:>+12.4g}  "
-                     f"{'ok' if c.passed else 'FAILED'}")
+        lines.append(f"{c.part:<9} {c.name:<18} {c.required:>12.5g} {c.proven:>12.5g} "
+                     f"{c.margin:>+12.4g}  {'ok' if c.passed else 'FAILED'}")
+    lines.append(tracking_line(v))
     p = v.paper_condition
     lines.append(f"paper Thm 3.3 (eta_hat + L eps <= 0): {p['value']:+.4g} "
                  f"({'holds' if p['holds'] else 'does not hold'}; informational)")
     return "\n".join(lines)
+
+
+def tracking_verdict(v: Verification) -> dict:
+    """The tracking part in a few fields: proven or not, by how much, the proven abar_r."""
+    failed = v.failed("tracking")
+    return {"proven": v.tracking_proven, **v.tracking,
+            "failed": [{"name": c.name, "margin": c.margin} for c in failed]}
+
+
+def tracking_line(v: Verification) -> str:
+    """One line a person reads: is the closed loop proven to stay in the tube?"""
+    law = v.tracking.get("law", "?")
+    if v.tracking_proven:
+        a_r = v.tracking.get("a_r_bar_proven")
+        extra = f"; proven |dv_r/dt| <= {max(a_r):.4g}" if a_r else ""
+        return (f"tracking: PROVEN ({law} law, dt = {v.tracking.get('dt')} s, model class "
+                f"wbar = {v.tracking.get('w_bar')}, mass ratio {v.tracking.get('mass_ratio')}{extra})")
+    short = ", ".join(f"{c.name} short by {-c.margin:.4g}" for c in v.failed("tracking"))
+    reason = v.tracking.get("reason")
+    return f"tracking: NOT PROVEN ({law} law): {reason or short}"
 
 
 def write_verification_log(path: Path, v: Verification, meta: dict) -> None:
@@ -67,6 +91,9 @@ def run(args: argparse.Namespace) -> int:
         "L_c": float(case.tube["L_c"]),
         "L_r": float(case.tube["L_r"]),
         "checks": [c.as_json() for c in result.checks],
+        "tube": {"passed": result.passed,
+                 "checks": [c.name for c in result.checks if c.part == "tube"]},
+        "tracking": tracking_verdict(result),
         "paper_condition": result.paper_condition,
     }
     write_json(args.output, certificate)
@@ -77,5 +104,10 @@ def run(args: argparse.Namespace) -> int:
         failed = ", ".join(f"{c.name} (margin {c.margin:+.4g})" for c in result.failed())
         raise CertificateError(f"{args.output}: the tube is NOT certified; failed: {failed}. "
                                "No verified.onnx can be exported from it.")
-    print(f"{args.output}: all {len(result.checks)} checks passed", file=sys.stdout)
+    tube_checks = [c for c in result.checks if c.part == "tube"]
+    print(f"{args.output}: tube certified (all {len(tube_checks)} tube checks passed); "
+          f"tracking {'proven' if result.tracking_proven else 'NOT proven'}", file=sys.stdout)
+    if args.require_tracking and not result.tracking_proven:
+        raise CertificateError(f"{args.output}: the tracking part is NOT proven "
+                               "(--require-tracking); see the tracking lines above")
     return 0

@@ -33,6 +33,8 @@ from pinstt.systems.base import ControlOutput, Measurement, TubeSample
 #: (the paper's per-agent reading); ``joint_inner`` gives r / sqrt(K), so that every agent inside
 #: its ball puts the whole signal inside the joint ball B(c, r) of the verified tube.
 AGENT_RADIUS_MODES = ("shared", "joint_inner")
+#: Stage I laws: the paper's (eqn:bdvelcon_ball) and the feedforward law the tracking proof favours
+STAGE1_LAWS = ("feedforward", "paper")
 
 
 @dataclass(frozen=True)
@@ -44,9 +46,10 @@ class Funnel:
     mu_v: np.ndarray
 
     def __post_init__(self) -> None:
-        """Check 0 < q_v < p_v and mu_v >= 0 (the paper's conditions below eqn:fun2)."""
-        if not (np.all(self.q_v > 0) and np.all(self.q_v < self.p_v)):
-            raise ConfigError(f"controller.q_v: need 0 < q_v < p_v per axis, got "
+        """Check 0 < q_v <= p_v and mu_v >= 0 (the paper's conditions below eqn:fun2; q_v = p_v
+        is a constant funnel, which the tracking proof often prefers)."""
+        if not (np.all(self.q_v > 0) and np.all(self.q_v <= self.p_v)):
+            raise ConfigError(f"controller.q_v: need 0 < q_v <= p_v per axis, got "
                               f"q_v={self.q_v.tolist()}, p_v={self.p_v.tolist()}")
         if np.any(self.mu_v < 0):
             raise ConfigError(f"controller.mu_v: must be >= 0, got {self.mu_v.tolist()}")
@@ -83,6 +86,23 @@ def reference_velocity(x: np.ndarray, c: np.ndarray, r: np.ndarray | float, vbar
     return (-d * scale[..., None]).reshape(rollouts, m)
 
 
+def feedforward_reference(x: np.ndarray, c: np.ndarray, dc: np.ndarray, r: np.ndarray | float,
+                          dr: np.ndarray | float, beta: np.ndarray,
+                          groups: int = 1) -> np.ndarray:
+    """Feedforward Stage I (docs/tracking-proof.md): ``v_r = c' + (r' - beta) (x - c) / r``.
+
+    x (R, m) positions, c, dc (m,) the tube centre and its rate, r, dr scalars or (groups,),
+    beta (groups,) the feedback rate of each agent (kappa times its funnel width). The
+    normalised error z = (x - c)/r then obeys z' = (-beta z + e_v)/r: it shrinks whenever
+    beta ||z|| > ||e_v||, so the position stays inside the ball while e_v stays in its funnel.
+    """
+    rollouts, m = x.shape
+    d = (x - c).reshape(rollouts, groups, m // groups)
+    gain = (np.broadcast_to(np.asarray(dr, dtype=float), (groups,)) - beta) \
+        / np.broadcast_to(np.asarray(r, dtype=float), (groups,))
+    return np.asarray(dc, dtype=float).reshape(1, m) + (d * gain[None, :, None]).reshape(rollouts, m)
+
+
 def funnel_input(e_v: np.ndarray, gamma: np.ndarray, taubar: np.ndarray, psi: Psi) -> np.ndarray:
     """Stage II input -Psi(e_v / gamma) * taubar, (R, p) from e_v (R, p), gamma and taubar (p,)."""
     return -psi(e_v / gamma) * taubar
@@ -99,10 +119,13 @@ class TwoStageController:
     funnel: the Stage II funnel (p axes).
     groups: K agents whose positions are the K equal blocks of the signal (1 for one robot).
     agent_radius: how K agents read a scalar tube radius, one of AGENT_RADIUS_MODES.
+    law: Stage I law, ``"feedforward"`` (default; provable at realistic limits) or ``"paper"``.
+    kappa: the feedforward law's feedback rate over the funnel width (> 1).
     """
 
     def __init__(self, psi: Psi, vbar: float, taubar: np.ndarray, funnel: Funnel, *,
-                 groups: int = 1, agent_radius: str = "shared") -> None:
+                 groups: int = 1, agent_radius: str = "shared", law: str = "paper",
+                 kappa: float = 1.5) -> None:
         """Store the limits; build the single-rollout fast path."""
         taubar = np.asarray(taubar, dtype=float).reshape(-1)
         if taubar.shape[0] != funnel.dim:
@@ -115,6 +138,12 @@ class TwoStageController:
                               f"got {agent_radius!r}")
         if not vbar > 0:
             raise ConfigError(f"system.velocity_limit: must be > 0, got {vbar!r}")
+        if law not in STAGE1_LAWS:
+            raise ConfigError(f"controller.law: must be one of {STAGE1_LAWS}, got {law!r}")
+        if not (math.isfinite(kappa) and kappa > 1.0):
+            raise ConfigError(f"controller.kappa: must be a number > 1, got {kappa!r}")
+        self.law = law
+        self.kappa = float(kappa)
         self.psi = psi
         self.vbar = float(vbar)
         self.taubar = taubar
@@ -132,11 +161,19 @@ class TwoStageController:
 
     def __call__(self, tube: TubeSample, meas: Measurement) -> ControlOutput:
         """Input for all R rollouts: x, v (R, m) -> u (R, m), with v_r, e_v and gamma_v(t)."""
-        v_ref = reference_velocity(meas.x, tube.c, self.agent_radii(tube.r), self.vbar,
-                                   self.psi, self.groups)
         gamma = self.funnel.width(tube.t)
+        if self.law == "feedforward":
+            v_ref = feedforward_reference(meas.x, tube.c, tube.dc, tube.r, tube.dr,
+                                          self.beta(gamma), self.groups)
+        else:
+            v_ref = reference_velocity(meas.x, tube.c, self.agent_radii(tube.r), self.vbar,
+                                       self.psi, self.groups)
         e_v = meas.v - v_ref
         return ControlOutput(funnel_input(e_v, gamma, self.taubar, self.psi), v_ref, e_v, gamma)
+
+    def beta(self, gamma: np.ndarray) -> np.ndarray:
+        """(K,) feedforward feedback rate: kappa times each agent's funnel width ||gamma_v||."""
+        return self.kappa * np.linalg.norm(gamma.reshape(self.groups, -1), axis=1)
 
     def _build_single(self) -> Callable[[float, Sequence[float], Sequence[float],
                                          Sequence[float], float], list[float]]:
@@ -157,11 +194,13 @@ class TwoStageController:
         sqrt = math.sqrt
         axes = range(len(taubar))
 
+        if self.law == "feedforward":
+            return _feedforward_single(psi, taubar, spread, floor, mus, groups, self.kappa)
         if groups == 1 and one_mu and len(taubar) in (2, 3):
             return _unrolled_single(psi, vbar, taubar, spread, floor, mu0)
 
         def single(t: float, x: Sequence[float], v: Sequence[float], c: Sequence[float],
-                   r: float) -> list[float]:
+                   r: float, dc: Sequence[float] | None = None, dr: float = 0.0) -> list[float]:
             """tau (list of p floats) at time t for position x, velocity v, centre c, radius r."""
             d = [xi - ci for xi, ci in zip(x, c)]
             if groups == 1:
@@ -190,7 +229,36 @@ class TwoStageController:
         return {"psi": self.psi.to_config(), "v_bar": self.vbar, "tau_bar": self.taubar.tolist(),
                 "p_v": self.funnel.p_v.tolist(), "q_v": self.funnel.q_v.tolist(),
                 "mu_v": self.funnel.mu_v.tolist(), "groups": self.groups,
-                "agent_radius": self.agent_radius}
+                "agent_radius": self.agent_radius, "law": self.law,
+                "kappa": self.kappa if self.law == "feedforward" else None}
+
+
+def _feedforward_single(psi: Callable[[float], float], taubar: list[float], spread: list[float],
+                        floor: list[float], mus: list[float], groups: int, kappa: float
+                        ) -> Callable[..., list[float]]:
+    """The feedforward law for one rollout on plain floats (dc and dr are needed)."""
+    exp, sqrt = math.exp, math.sqrt
+    p = len(taubar)
+    block = p // groups
+    axes = range(p)
+
+    def single(t: float, x: Sequence[float], v: Sequence[float], c: Sequence[float], r: float,
+               dc: Sequence[float] | None = None, dr: float = 0.0) -> list[float]:
+        """tau at time t from x, v, the tube's c, r and their rates dc, dr."""
+        if dc is None:
+            raise ValueError("the feedforward law needs the tube's dc/dt (and dr/dt)")
+        gam = [spread[i] * exp(-mus[i] * t) + floor[i] for i in axes]
+        out = []
+        for k in range(groups):
+            sl = range(k * block, (k + 1) * block)
+            beta = kappa * sqrt(sum([gam[i] * gam[i] for i in sl]))
+            g = (dr - beta) / r
+            for i in sl:
+                vr = dc[i] + g * (x[i] - c[i])
+                out.append(-psi((v[i] - vr) / gam[i]) * taubar[i])
+        return out
+
+    return single
 
 
 def _unrolled_single(psi: Callable[[float], float], vbar: float, taubar: list[float],
@@ -220,7 +288,7 @@ def _unrolled_single(psi: Callable[[float], float], vbar: float, taubar: list[fl
     a2, s2, f2 = taubar[2], spread[2], floor[2]
 
     def single3(t: float, x: Sequence[float], v: Sequence[float], c: Sequence[float],
-                r: float) -> list[float]:
+                r: float, dc: Sequence[float] | None = None, dr: float = 0.0) -> list[float]:
         """tau for one 3-D rollout (see TwoStageController.single)."""
         d0 = x[0] - c[0]
         d1 = x[1] - c[1]
@@ -235,8 +303,10 @@ def _unrolled_single(psi: Callable[[float], float], vbar: float, taubar: list[fl
     return single3
 
 
-#: keys a ``controller:`` config section may hold (a_r_bar is read by the feasibility check).
-CONTROLLER_KEYS = {"psi", "p_v", "q_v", "mu_v", "a_r_bar", "velocity_limit", "agent_radius"}
+#: keys a ``controller:`` config section may hold (a_r_bar, if stated, is only compared with the
+#: bound the verifier proves).
+CONTROLLER_KEYS = {"psi", "p_v", "q_v", "mu_v", "a_r_bar", "velocity_limit", "agent_radius",
+                   "law", "kappa"}
 
 
 def funnel_from_config(cfg: Mapping[str, Any], dim: int) -> Funnel:
@@ -262,4 +332,6 @@ def controller_from_config(cfg: Mapping[str, Any], *, velocity_limit: np.ndarray
                                        "controller", positive=True)
     vbar = float(np.min(velocity_limit))
     return TwoStageController(make_psi(cfg.get("psi")), vbar, input_limit, funnel, groups=groups,
-                              agent_radius=cfg.get("agent_radius", "shared"))
+                              agent_radius=cfg.get("agent_radius", "shared"),
+                              law=cfg.get("law", "feedforward"),
+                              kappa=params.number(cfg, "kappa", "controller", default=1.5))

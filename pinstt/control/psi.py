@@ -35,6 +35,10 @@ class Psi:
         """Psi(1): the fraction of the bound applied when an error reaches its limit."""
         return self.scalar(1.0)
 
+    def constants(self) -> "PsiConstants":
+        """The proven constants of this Psi on [0, 1] (raises for a kind without them)."""
+        return psi_constants(self)
+
     def to_config(self) -> dict[str, Any]:
         """The config dict that rebuilds this Psi."""
         return {"kind": self.kind, "gain": self.gain}
@@ -109,3 +113,59 @@ def make_psi(cfg: Mapping[str, Any] | str | None = None) -> Psi:
             or gain <= 0:
         raise ConfigError(f"controller.psi.gain: must be a positive number, got {gain!r}")
     return factory(float(gain))
+
+
+@dataclass(frozen=True)
+class PsiConstants:
+    """What the tracking proof needs of Psi on [0, 1], each an upper bound (outward-rounded).
+
+    slope_sup: sup Psi'(e); ratio_sup: sup Psi(e) / e (e in (0, 1]); inverse(y): the e in [0, 1]
+    with Psi(e) = y for y in [0, Psi(1)] (Psi is increasing there), rounded up; elementwise.
+    """
+
+    slope_sup: float
+    ratio_sup: float
+    inverse: Callable[[np.ndarray], np.ndarray]
+
+
+def _bisect(f: Callable[[float], float], lo: float, hi: float) -> float:
+    """A root of the increasing-sign-change function f on [lo, hi], to full precision."""
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if f(mid) > 0:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+def psi_constants(psi: Psi) -> PsiConstants:
+    """Closed-form (or stationary-point) constants for the registered kinds.
+
+    tanh(k e): Psi' <= k, Psi/e <= k. clip(k e): the same. tanh(k e^3): with y = k e^3,
+    Psi' = 3 k^(1/3) y^(2/3) sech^2 y, stationary where y tanh y = 1/3; Psi/e =
+    k^(1/3) tanh(y) / y^(1/3), stationary where sinh(2 y) = 6 y (both capped at y = k).
+    A kind registered elsewhere has no proven constants: the tracking proof says so.
+    """
+    k, pad = psi.gain, 1e-9
+    if psi.kind in ("tanh", "saturated_linear"):
+        def inv(y: np.ndarray) -> np.ndarray:
+            y = np.clip(np.asarray(y, dtype=float), 0.0, 1.0 - 1e-16)
+            e = np.arctanh(y) / k if psi.kind == "tanh" else y / k
+            return np.minimum(1.0, e * (1 + pad))
+        return PsiConstants(k * (1 + pad), k * (1 + pad), inv)
+    if psi.kind == "tanh_cubic":
+        cbrt_k = k ** (1.0 / 3.0)
+        y1 = min(k, _bisect(lambda y: y * math.tanh(y) - 1.0 / 3.0, 1e-12, 10.0))
+        slope = 3.0 * cbrt_k * y1 ** (2.0 / 3.0) / math.cosh(y1) ** 2
+        y2 = min(k, _bisect(lambda y: math.sinh(2.0 * y) - 6.0 * y, 1e-3, 10.0))
+        ratio = cbrt_k * math.tanh(y2) / y2 ** (1.0 / 3.0)
+
+        def inv3(y: np.ndarray) -> np.ndarray:
+            y = np.clip(np.asarray(y, dtype=float), 0.0, 1.0 - 1e-16)
+            e = np.cbrt(np.arctanh(y) / k) * (1 + pad)
+            return np.where(y >= math.tanh(k), 1.0, np.minimum(1.0, e))
+        return PsiConstants(slope * (1 + pad), ratio * (1 + pad), inv3)
+    raise ConfigError(f"controller.psi.kind: no proven constants for {psi.kind!r} (sup Psi', "
+                      "sup Psi(e)/e, inverse); the tracking proof supports tanh, tanh_cubic and "
+                      "saturated_linear")

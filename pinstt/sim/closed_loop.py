@@ -182,7 +182,7 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
         if single_ns is not None:
             xs, vs, cs = meas.x[0].tolist(), meas.v[0].tolist(), c[k].tolist()
             t0 = perf()
-            tau1 = single(sample.t, xs, vs, cs, sample.r)
+            tau1 = single(sample.t, xs, vs, cs, sample.r, dc[k].tolist(), float(dr[k]))
             single_ns[k] = perf() - t0
             single_err = max(single_err, float(np.max(np.abs(np.asarray(tau1) - out.u[0]))))
         x_all[k] = meas.x

@@ -87,6 +87,8 @@ def start_fraction(case: CaseConfig, dim: int) -> float:
     system, ctrl = case.system, case.controller
     if system["model"] == "franka" or "velocity_limit" not in system:
         return 0.9
+    if ctrl.get("law", "feedforward") == "feedforward":  # zeta = max(e_x(0), 1/kappa)
+        return min(0.9, 1.0 / float(ctrl.get("kappa", 1.5)))
     vbar = np.asarray(per_axis(system["velocity_limit"], dim, "system.velocity_limit", case.path))
     p_v = np.asarray(per_axis(ctrl["p_v"], dim, "controller.p_v", case.path))
     v0 = np.abs(np.asarray(system.get("initial_velocity", [0.0] * dim), dtype=float))
@@ -137,6 +139,7 @@ class TubeObjective:
         # the rate and radius hinges also act at fresh random times each epoch, so the tube
         # cannot meet them on the grid and break them in between (the verifier would refuse)
         self.random_times = torch.Generator().manual_seed(int(case.training["seed"]))
+        self.start_velocity = _start_velocity_target(case, spec, dtype)
 
     def robustness(self, c: torch.Tensor, r: torch.Tensor, temperature: float) -> torch.Tensor:
         """Robustness of each training goal, (G,): the lower bound over the inflated tube, or
@@ -177,9 +180,39 @@ class TubeObjective:
             "start": torch.relu(self.start_distance(c[0]) - self.start_fraction * r[0]
                                 + self.start_margin),
         }
+        if self.start_velocity is not None:
+            terms["start_velocity"] = self.start_velocity_error(c[0], r[0], dc[0], dr[0])
         if self.r_max is not None:
             terms["radius"] = terms["radius"] + torch.relu(r - float(self.r_max)).mean()
         return terms, rho.min()
+
+    def start_velocity_error(self, c0: torch.Tensor, r0: torch.Tensor, dc0: torch.Tensor,
+                             dr0: torch.Tensor) -> torch.Tensor:
+        """Hinge on |v0 - v_r(0)| above half the funnel width p_v (feedforward law): a tube that
+        starts at the robot's own velocity lets a narrow funnel, and so a small proven
+        |dv_r/dt|, hold from t = 0 (docs/tracking-proof.md)."""
+        v0, beta0, half_p = self.start_velocity
+        gap = (self.x0 - c0).reshape(self.agents, self.agent_dim)
+        v_r0 = dc0 + ((dr0 - beta0)[:, None] * gap / r0).reshape(-1)
+        return torch.relu((v0 - v_r0).abs() - half_p).sum()
+
+
+def _start_velocity_target(case: CaseConfig, spec: ir.Spec, dtype: torch.dtype
+                           ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
+    """(v0, beta0 per agent, p_v / 2) for the start-velocity hinge; None unless the case runs
+    the feedforward law on a point-mass model."""
+    from pinstt.control.tracking import _axes
+
+    system, ctrl = case.system, case.controller
+    if system["model"] == "franka" or ctrl.get("law", "feedforward") != "feedforward":
+        return None
+    m, block = spec.layout.dim, spec.layout.agent_dim
+    p_v = _axes(ctrl["p_v"], m, block, "controller.p_v", case.path)
+    v0 = _axes(system.get("initial_velocity", 0.0), m, block, "system.initial_velocity",
+               case.path)
+    beta0 = float(ctrl.get("kappa", 1.5)) * np.linalg.norm(p_v.reshape(-1, block), axis=1)
+    return (torch.as_tensor(v0, dtype=dtype), torch.as_tensor(beta0, dtype=dtype),
+            torch.as_tensor(p_v / 2, dtype=dtype))
 
 
 def _progress(epoch: int, terms: dict[str, float], rho: float, stream: Any) -> None:
@@ -237,7 +270,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         warm_start(net, spec, case, coll, stream=stream if progress else None)
     objective = TubeObjective(spec, case, coll, dtype)
     lip = objective.lipschitz
-    weights = settings["weights"]
+    weights = {"start_velocity": 1.0, **settings["weights"]}
     opt = torch.optim.Adam(net.parameters(), lr=float(settings["learning_rate"]))
     # halve the step when the exact loss plateaus: hinges then settle at exactly zero
     plateau = torch.optim.lr_scheduler.ReduceLROnPlateau(

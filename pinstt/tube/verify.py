@@ -28,28 +28,10 @@ from pinstt.stl.printer import format_formula
 from pinstt.stl.semantics import Bounds, check_length
 from pinstt.stl.tube_bounds import tube_robustness_signal
 from pinstt.tube.bounds import evaluate, net_params, prove
+from pinstt.tube.checks import CheckResult
 from pinstt.tube.collocation import check_grid_spacing
 from pinstt.tube.network import TubeNet
 from pinstt.tube.task import initial_state, theorem_lipschitz
-
-
-@dataclass
-class CheckResult:
-    """One line of the certificate."""
-
-    name: str
-    description: str
-    passed: bool
-    required: float
-    proven: float
-    margin: float
-    worst: dict[str, Any] = field(default_factory=dict)
-    detail: dict[str, Any] = field(default_factory=dict)
-
-    def as_json(self) -> dict[str, Any]:
-        return {"name": self.name, "description": self.description, "passed": self.passed,
-                "required": _finite(self.required), "proven": _finite(self.proven),
-                "margin": _finite(self.margin), "worst": self.worst, "detail": self.detail}
 
 
 @dataclass
@@ -65,16 +47,22 @@ class Verification:
     robustness_lo: np.ndarray
     grid: np.ndarray
 
+    tracking: dict[str, Any] = field(default_factory=dict)
+
     @property
     def passed(self) -> bool:
-        return all(c.passed for c in self.checks)
+        """The tube is certified (what a verified.onnx needs)."""
+        return all(c.passed for c in self.checks if c.part == "tube")
 
-    def failed(self) -> list[CheckResult]:
-        return [c for c in self.checks if not c.passed]
+    @property
+    def tracking_proven(self) -> bool:
+        """The closed loop provably stays in the tube under the declared model class."""
+        part = [c for c in self.checks if c.part == "tracking"]
+        return bool(part) and all(c.passed for c in part)
 
-
-def _finite(x: float) -> float | str:
-    return float(x) if math.isfinite(x) else ("inf" if x > 0 else "-inf")
+    def failed(self, part: str = "tube") -> list[CheckResult]:
+        """The failed checks of one part."""
+        return [c for c in self.checks if c.part == part and not c.passed]
 
 
 def _proof_check(name: str, description: str, result: Any, lower: bool) -> CheckResult:
@@ -138,7 +126,8 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
         dist0 < float(r[0]) - tol,
         float(r[0]) - tol, dist0, float(r[0]) - tol - dist0, {"t": 0.0},
         {"x0": x0.tolist(), "c0": c[0].tolist(), "r0": float(r[0])}))
-    checks.extend(_controller_checks(case, spec, x0, c[0], float(r[0]), l_c, l_r))
+    tracking, tracking_summary = _tracking(case, spec, params, x0, c[0], float(r[0]), dc[0],
+                                           float(dr[0]), l_c, l_r)
 
     from pinstt.tube.falsify import falsify
 
@@ -151,54 +140,30 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
                          "no violation", not fals.violations, 0.0, slack, slack, {},
         fals.as_json()))
     paper = _paper_condition(spec, case, float(np.max(r)), spacing)
-    return Verification(checks, paper, tol, spacing, inflation, cells, np.asarray(signal.lo), grid)
+    return Verification(checks + tracking, paper, tol, spacing, inflation, cells,
+                        np.asarray(signal.lo), grid, tracking_summary)
 
 
-def _controller_checks(case: CaseConfig, spec: ir.Spec, x0: np.ndarray, c0: np.ndarray, r0: float,
-                       l_c: float, l_r: float) -> list[CheckResult]:
-    """Initial velocity error inside the funnel, feas1 and feas2 (double integrator models)."""
-    from pinstt.control.feasibility import check_input, check_velocity
-    from pinstt.control.psi import make_psi
+def _tracking(case: CaseConfig, spec: ir.Spec, params: Any, x0: np.ndarray, c0: np.ndarray,
+              r0: float, dc0: np.ndarray, dr0: float, l_c: float,
+              l_r: float) -> tuple[list[CheckResult], dict[str, Any]]:
+    """The tracking part (pinstt.control.tracking); the arm's is not proven yet, and says so."""
+    from pinstt.control.tracking import tracking_checks, tracking_setup
 
-    system, ctrl, path = case.system, case.controller, case.path
-    if system["model"] == "franka":
-        return [CheckResult("feasibility", "feas1/feas2 (eqn:feas1, eqn:feas2)", True, 0.0, 0.0,
-                            0.0, {}, {"applicable": False, "reason":
-                                      "joint-space limits of the arm are checked in simulation"})]
-    n = spec.layout.dim
-    taubar = per_axis(system["acceleration_limit"], n, "system.acceleration_limit", path)
-    # Stage I's vbar: controller.velocity_limit when given (it may be below the robot's limit)
-    v_stage1 = np.asarray(per_axis(ctrl.get("velocity_limit", system["velocity_limit"]), n,
-                                   "controller.velocity_limit", path))
-    wbar = per_axis(system.get("disturbance_bound", 0.0), n, "system.disturbance_bound", path)
-    p_v = per_axis(ctrl["p_v"], n, "controller.p_v", path)
-    psi = make_psi(ctrl.get("psi"))
-    v0 = np.asarray(system.get("initial_velocity", [0.0] * n), dtype=float)
-    e = x0 - c0
-    dist = float(np.linalg.norm(e))
-    v_r = np.zeros(n) if dist == 0 else -(e / dist) * float(psi(np.array(dist / r0))) * v_stage1
-    ev = np.abs(v0 - v_r)
-    margin_ev = float(np.min(np.asarray(p_v) - ev))
-    out = [CheckResult("initial_velocity", "|e_v(0)| = |v(0) - v_r(0)| < p_v per axis",
-                       margin_ev > 0, float(min(p_v)), float(np.max(ev)), margin_ev, {"t": 0.0},
-                       {"e_v0": ev.tolist(), "p_v": p_v})]
-    # strict forms: ||p_v|| over every axis of the per-axis funnel, and the bounds scaled by
-    # Psi(1), the fraction of vbar / taubar the controller reaches at an error's limit
-    # each agent tracks its own ball, so its own axes' funnel widths count (||c_i'|| <= ||c'||)
-    blocks = np.asarray(p_v).reshape(spec.layout.n_agents, spec.layout.agent_dim)
-    widest = blocks[int(np.argmax(np.linalg.norm(blocks, axis=1)))]
-    f1 = check_velocity(min(v_stage1), l_c, l_r, widest, psi=psi)
-    out.append(CheckResult("feas1", "Psi(1) vbar >= L_c + L_r + ||p_v|| (eqn:feas1, p_v per axis "
-                                    "of one agent)",
-                           f1.passed, f1.detail["required"], f1.detail["available"], f1.margin, {},
-                           f1.detail))
-    f2 = check_input(taubar, p_v=p_v, q_v=ctrl["q_v"], mu_v=ctrl["mu_v"],
-                     a_r_bar=ctrl["a_r_bar"], w_bar=wbar, psi=psi)
-    out.append(CheckResult("feas2", "Psi(1) taubar >= max|V_M| + wbar + mu_v (p_v - q_v) + abar_r "
-                                    "(eqn:feas2, double integrator: m = 1, V_M = 0)",
-                           f2.passed, float(max(f2.detail["required"])),
-                           float(min(f2.detail["available"])), f2.margin, {}, f2.detail))
-    return out
+    if case.system["model"] == "franka":
+        reason = ("the arm's joint-space closed loop (M(q), Coriolis and gravity bounds over the "
+                  "joint box) is not proven by this pinstt; it is checked in simulation only")
+        return [CheckResult("tracking", "closed-loop tracking of the arm", False, 0.0, 0.0,
+                            -math.inf, {}, {"reason": reason}, "tracking")], \
+            {"law": "franka task-space", "proven": False, "reason": reason}
+    setup = tracking_setup(case, spec)
+    v0 = np.asarray(case.system.get("initial_velocity", [0.0] * spec.layout.dim), dtype=float)
+    v0 = np.broadcast_to(v0.ravel(), (spec.layout.dim,)) if v0.size in (1, spec.layout.dim) \
+        else v0.ravel()
+    checks, summary = tracking_checks(params, setup, spec.horizon, x0, v0, c0, r0, dc0, dr0,
+                                      l_c, l_r)
+    summary["proven"] = all(c.passed for c in checks)
+    return checks, summary
 
 
 def _paper_condition(spec: ir.Spec, case: CaseConfig, r_bar: float, spacing: float) -> dict[str, Any]:
