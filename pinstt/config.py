@@ -111,7 +111,7 @@ DEFAULTS: dict[str, Any] = {
                  "weights": {"radius": 1.0, "robustness": 1.0, "speed": 1.0, "radius_rate": 1.0,
                              "start": 1.0}},
     "controller": {"psi": {"kind": "tanh_cubic", "gain": 5.0}, "law": "feedforward",
-                   "kappa": 1.5, "p_v": 0.4, "q_v": 0.002, "mu_v": 2.0},
+                   "kappa": 1.5},
     "simulation": {"dt": 0.01, "rollouts": 1},
     "scenarios": {"nominal": {"disturbance": "none"}},
 }
@@ -195,10 +195,40 @@ def load_case(path: str | Path, *, overrides: dict[str, Any] | None = None) -> C
         data["controller"]["psi"] = {"kind": DEFAULTS["controller"]["psi"]["kind"], **psi}
     if raw["system"].get("model") == "franka":
         data["controller"] = _merge({"psi": DEFAULTS["controller"]["psi"]}, raw.get("controller", {}))
+    _default_funnel(data)
     spec_path = path.parent / data.get("spec", path.with_suffix(".stl").name)
     case = CaseConfig(path=path, name=path.stem, spec_path=spec_path, data=data)
     _cross_checks(case)
     return case
+
+
+#: the default funnel's width in control steps of the largest velocity change: one zero-order-
+#: hold step moves e_v by at most (taubar / m_lo + wbar + abar_r) dt, so a funnel a few such steps
+#: wide can be held between samples, and a narrow one keeps the proven |dv_r/dt| small
+FUNNEL_STEPS = 3.0
+
+
+def _default_funnel(data: dict[str, Any]) -> None:
+    """Fill controller p_v, q_v, mu_v the case leaves out: a constant funnel of FUNNEL_STEPS
+    steps of the largest one-step velocity change (point-mass models only; the arm keeps its own
+    controller defaults)."""
+    system, ctrl = data["system"], data["controller"]
+    if system.get("model") == "franka" or "acceleration_limit" not in system:
+        return
+    import numpy as np
+
+    def biggest(value: Any, default: float) -> float:
+        arr = np.atleast_1d(np.asarray(value if value is not None else default, dtype=float))
+        return float(np.max(arr)) if arr.size else default
+
+    ratio = np.atleast_1d(np.asarray(system.get("mass_ratio", 1.0), dtype=float))
+    m_lo = min(1.0, float(np.min(ratio))) if ratio.size else 1.0
+    step = (biggest(system["acceleration_limit"], 1.0) / max(m_lo, 1e-12)
+            + biggest(system.get("disturbance_bound"), 0.0)) * float(data["simulation"]["dt"])
+    width = float(f"{FUNNEL_STEPS * step:.3g}")
+    ctrl.setdefault("p_v", width)
+    ctrl.setdefault("q_v", min(width, float(np.min(np.atleast_1d(ctrl["p_v"])))))
+    ctrl.setdefault("mu_v", 0.0)
 
 
 def _cross_checks(case: CaseConfig) -> None:

@@ -64,3 +64,10 @@ class CertificateError(PinsttError):
     """A check of the continuous-time certificate failed; no verified tube is produced."""
 
     exit_code = 4
+
+
+class GuaranteeViolation(PinsttError):
+    """A closed loop inside the certified model class broke a proven guarantee (a pinstt bug, or
+    a plant outside its declared model); the log and summary are kept for inspection."""
+
+    exit_code = 5

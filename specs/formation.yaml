@@ -51,11 +51,8 @@ training:
       - {t: 85.0, formation: {centre: [10.76, 8.24], scale: 0.6}}
       - {t: 100.2, formation: {centre: [12.0, 10.6], scale: 0.85}}
       - {t: 118.5, formation: {centre: [13, 13], scale: 1.0}}
-controller:
-  psi: {kind: tanh_cubic, gain: 5}
-  p_v: 0.01
-  q_v: 0.005
-  mu_v: 0.5
-  a_r_bar: 0.5
+controller:                     # funnel p_v = q_v: the default, 3 steps of the largest
+  psi: {kind: tanh_cubic, gain: 5}   # one-step velocity change (docs/tracking-proof.md)
+  law: feedforward
 scenarios:
   nominal: {disturbance: none}

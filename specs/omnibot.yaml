@@ -54,12 +54,9 @@ training:
       - {t: 305, at: [1.3, 2.75]}
       - {t: 325, at: [2.1, 2.9]}
       - {t: 345, at: Goal, hold: 20}
-controller:
-  psi: {kind: tanh_cubic, gain: 5}
-  p_v: 0.04
-  q_v: 0.005
-  mu_v: 0.5
-  a_r_bar: 0.2
+controller:                     # funnel p_v = q_v: the default, 3 steps of the largest
+  psi: {kind: tanh_cubic, gain: 5}   # one-step velocity change (docs/tracking-proof.md)
+  law: feedforward
 scenarios:
   nominal: {disturbance: none}
   random: {disturbance: random, bound: 0.05, seed: 1}

@@ -14,12 +14,9 @@ tube:
   L_r: 0.1
   r_min: 0.05
   grid_spacing: 0.05
-controller:
-  psi: {kind: tanh_cubic, gain: 5}
-  p_v: 0.2
-  q_v: 0.01
-  mu_v: 1.0
-  a_r_bar: 0.4
+controller:                     # funnel p_v = q_v: the default, 3 steps of the largest
+  psi: {kind: tanh_cubic, gain: 5}   # one-step velocity change (docs/tracking-proof.md)
+  law: feedforward
 scenarios:
   nominal: {disturbance: none}
   disturbed: {disturbance: random, bound: 0.1, seed: 1}

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from pinstt.commands.common import add_case_argument, load_case_and_spec
-from pinstt.errors import ConfigError
+from pinstt.errors import ConfigError, GuaranteeViolation
 from pinstt.stl.semantics import robustness
 
 
@@ -60,12 +60,24 @@ def run(args: argparse.Namespace) -> int:
                           case.scenarios[args.scenario], t_final=spec.horizon, dt=dt,
                           rollouts=rollouts, robustness_fn=rho, regions_for_scene=dict(spec.regions),
                           lipschitz=(float(case.tube["L_c"]), float(case.tube["L_r"])))
+    from pinstt.sim.guarantee import coverage, judge
+
+    tracking_proven = tube.metadata.get("tracking", "").startswith("proven")
+    reasons = coverage(case.system, case.scenarios[args.scenario], dt,
+                       float(case.simulation["dt"]), spec.layout.dim)
+    verdict = judge(result.summary, tracking_proven, reasons)
+    result.summary["guarantee"] = verdict
     mcap_path, summary_path = write_simulation_log(
         result, args.output, inputs={"spec": case.spec_path, "case": case.path, "tube": args.tube},
         seed=case.scenarios[args.scenario].get("seed"), extra_meta={"scenario": args.scenario,
                                                                     "case": case.name})
     summary = json.loads(Path(summary_path).read_text())["summary"]
     print(format_summary(mcap_path, args.scenario, summary))
+    if verdict["violated"]:
+        raise GuaranteeViolation(
+            f"{mcap_path}: GUARANTEE BROKEN: the tracking proof covers scenario "
+            f"'{args.scenario}', yet the closed loop {'; '.join(verdict['broken'])}. "
+            f"Log and summary kept ({summary_path}); please report this.")
     return 0
 
 
@@ -86,5 +98,15 @@ def format_summary(mcap_path: Path, scenario: str, s: dict) -> str:
     ]
     if step:
         lines.append(f"  controller: {step['median']:.2f} us/step median, {step['p99']:.2f} p99")
+    g = s.get("guarantee")
+    if g:
+        if g["stress_test"]:
+            why = "; ".join(g["outside_model_class"])
+            lines.append(f"  proof:  stress test, outside the certified model class ({why})")
+        elif g["covered_by_proof"]:
+            lines.append("  proof:  covered by the tracking proof: "
+                         + ("VIOLATED" if g["violated"] else "held"))
+        else:
+            lines.append("  proof:  tracking NOT proven for this tube; nothing guaranteed")
     lines.append(f"  summary: {Path(mcap_path).with_suffix('.json')}")
     return "\n".join(lines)

@@ -60,9 +60,10 @@ def time_grid(t_final: float, dt: float) -> np.ndarray:
 
 
 def tube_margin(x: np.ndarray, c: np.ndarray, r: np.ndarray | float, groups: int) -> np.ndarray:
-    """(R,) r - ||x - c|| for x (R, m), c (m,); with K radii, the smallest agent's margin."""
+    """(R,) r - ||x_k - c_k|| of the worst agent k for x (R, m), c (m,): each agent in its own
+    ball, of radius r (the certificate's per-agent balls) or its own of K radii."""
     d = x - c
-    if np.ndim(r) == 0:
+    if np.ndim(r) == 0 and groups == 1:
         return r - np.sqrt(np.einsum("ij,ij->i", d, d))
     blocks = d.reshape(d.shape[0], groups, -1)
     return np.min(r - np.sqrt(np.einsum("rkj,rkj->rk", blocks, blocks)), axis=1)
