@@ -55,5 +55,5 @@ def planar_tube() -> AnalyticTube:
 QUAD_SYSTEM = {"model": "double_integrator", "dim": 3, "velocity_limit": 2.0,
                "acceleration_limit": 4.0, "initial_state": [1, 1, 1],
                "initial_velocity": [0, 0, 0]}
-QUAD_CONTROLLER = {"psi": {"kind": "tanh_cubic", "gain": 5}, "p_v": 0.4, "q_v": 0.002,
+QUAD_CONTROLLER = {"psi": {"kind": "tanh_cubic", "gain": 5}, "law": "paper", "p_v": 0.4, "q_v": 0.002,
                    "mu_v": 2.0, "a_r_bar": 2.5}

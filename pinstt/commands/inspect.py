@@ -101,6 +101,34 @@ def chain(path: Path, depth: int = 0, seen: set[str] | None = None) -> list[dict
     return rows
 
 
+def verdicts(rows: list[dict[str, Any]]) -> list[str]:
+    """The certificate's verdicts met along the chain: tube certified?, tracking proven?"""
+    out = []
+    for row in rows:
+        path = Path(row["path"])
+        if "meta" not in row:
+            continue
+        try:
+            if path.suffix == ".onnx":
+                import onnx
+
+                props = {p.key: p.value for p in onnx.load(str(path),
+                                                           load_external_data=False).metadata_props}
+                out.append(f"{path}: tracking {props.get('tracking', 'not stated (older export)')}")
+            elif row["meta"].get("kind") == "certificate":
+                cert = json.loads(path.read_text())
+                tr = cert.get("tracking") or {}
+                fails = ", ".join(f"{f['name']} short by {-float(f['margin']):.4g}"
+                                  for f in tr.get("failed", [])
+                                  if isinstance(f.get("margin"), (int, float)))
+                out.append(f"{path}: tube {'CERTIFIED' if cert.get('passed') else 'NOT certified'}"
+                           f"; tracking {'PROVEN' if tr.get('proven') else 'NOT proven'}"
+                           f"{' (' + (tr.get('reason') or fails) + ')' if not tr.get('proven') else ''}")
+        except (OSError, ValueError, KeyError):  # the chain above already said what it could
+            continue
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     """Print the chain (indented text, or JSON with ``--json``); exit 2 on an unreadable file."""
     rows = chain(args.artifact)
@@ -121,4 +149,6 @@ def run(args: argparse.Namespace) -> int:
         else:
             print(f"{pad}<- {row['input']}: {row['path']} sha256 {row['sha256'][:12]}… "
                   f"({row['status']})")
+    for line in verdicts(rows):
+        print(line)
     return 0

@@ -274,7 +274,7 @@ def _unrolled_single(psi: Callable[[float], float], vbar: float, taubar: list[fl
     f0, f1 = floor[0], floor[1]
     if len(taubar) == 2:
         def single2(t: float, x: Sequence[float], v: Sequence[float], c: Sequence[float],
-                    r: float) -> list[float]:
+                    r: float, dc: Sequence[float] | None = None, dr: float = 0.0) -> list[float]:
             """tau for one 2-D rollout (see TwoStageController.single)."""
             d0 = x[0] - c[0]
             d1 = x[1] - c[1]
