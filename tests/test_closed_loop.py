@@ -187,7 +187,9 @@ def test_run_scenario_takes_the_case_files_sections(scenario: str) -> None:
                        t_final=4.0, dt=case.simulation["dt"], rollouts=2,
                        lipschitz=(case.tube["L_c"], case.tube["L_r"]))
     assert res.x.shape == (401, 2, 3) and res.summary["tube"]["exits"] == 0
-    assert res.summary["feasibility"]["feas2"]["passed"]
+    assert res.summary["funnel"]["rollouts_outside"] == 0
+    # the shipped case runs the feedforward law, whose conditions the verifier proves
+    assert res.summary["feasibility"]["applicable"] is False
 
 
 def test_scenario_bound_defaults_to_system_disturbance_bound() -> None:

@@ -16,7 +16,7 @@ from pinstt.control.psi import make_psi
 from pinstt.errors import ConfigError
 from pinstt.systems.base import Measurement, TubeSample
 
-QUAD = {"psi": {"kind": "tanh_cubic", "gain": 5}, "p_v": 0.4, "q_v": 0.002, "mu_v": 2.0,
+QUAD = {"psi": {"kind": "tanh_cubic", "gain": 5}, "law": "paper", "p_v": 0.4, "q_v": 0.002, "mu_v": 2.0,
         "a_r_bar": 2.5}
 
 

@@ -69,6 +69,9 @@ def feasibility(plant: Plant, controller: Any, controller_cfg: Mapping[str, Any]
     """
     if not (isinstance(plant, DoubleIntegrator) and isinstance(controller, TwoStageController)):
         return {"applicable": False}
+    if controller.law != "paper":
+        return {"applicable": False, "reason": "the feedforward law's conditions are proven by "
+                "'pinstt verify' (the certificate's tracking part, docs/tracking-proof.md)"}
     funnel, dist = controller.funnel, plant.disturbance
     lc, lr = lipschitz if lipschitz is not None else observed
     out: dict[str, Any] = {"applicable": True, "lipschitz_source":

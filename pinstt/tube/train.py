@@ -357,6 +357,8 @@ def _infeasible_message(worst: str, terms: dict[str, float], rho: float, obj: Tu
         "radius_rate": f"|dr/dt| exceeds L_r = {obj.l_r:g} (mean excess {terms['radius_rate']:.4f})",
         "start": f"the initial state is not inside the tube at t = 0 by {terms['start']:.4f}",
         "radius": f"the radius leaves its bounds (mean excess {terms['radius']:.4f})",
+        "start_velocity": f"the tube's initial velocity is not within p_v / 2 of the robot's "
+                          f"(excess {terms.get('start_velocity', 0.0):.4f} m/s; widen controller.p_v)",
     }
     positive = sorted((k for k, v in terms.items() if v > 0), key=lambda k: -terms[k])
     others = [detail[k] for k in positive if k != worst]
