@@ -588,7 +588,7 @@ def prove(net: TubeNet | NetParams, check: str, limit: float, t_final: float, *,
         pts = np.concatenate([lo, mid, hi])
         pv = sign * _point_values(check, p, pts)
         observed = max(observed, float(np.max(pv)))
-        bad = pv > bar
+        bad = ~(pv <= bar)  # NaN-safe: a non-finite point value is a counterexample
         if np.any(bad):
             cex = float(pts[int(np.argmax(np.where(bad, pv, -math.inf)))])
             status = "counterexample"
@@ -610,6 +610,9 @@ def prove(net: TubeNet | NetParams, check: str, limit: float, t_final: float, *,
     if observed == -math.inf:  # every cell proven at once: sample the cell ends for reference
         observed = float(np.max(sign * _point_values(check, p, np.append(cl, t_final))))
     margin = (proven - limit) if lower else (limit - proven)
+    if not math.isfinite(proven) or math.isnan(margin):  # NaN never proves anything
+        status = "counterexample" if status == "proven" else status
+        margin = -math.inf
     return ProofResult(check=check, passed=status == "proven", status=status, required=limit,
                        proven=proven, margin=margin, observed=sign * observed,
                        worst_cell=(float(cl[worst]), float(ch[worst])), counterexample_t=cex,

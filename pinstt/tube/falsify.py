@@ -62,19 +62,20 @@ def falsify(net: TubeNet, spec: ir.Spec, *, grid_spacing: float, l_c: float, l_r
         dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
         frac = np.where(rng.random((m, 1, 1, 1)) < 0.7, 1.0, rng.random((m, t.size, k_agents, 1)))
         x = c[None] + ((frac * r[None, :, None, None]) * dirs).reshape(m, t.size, n)
-        worst = min(worst, float(np.min(robustness(spec, x, dt))))
+        worst = float(np.minimum(worst, np.min(robustness(spec, x, dt))))  # NaN propagates
     times = rng.uniform(0.0, spec.horizon, size=20000)
     _, rr, dc, dr = evaluate(params, times)
     speed = float(np.max(np.linalg.norm(dc, axis=-1)))
     rate = float(np.max(np.abs(dr)))
     rmin = float(np.min(rr))
+    # written as "not (ok)" so that a NaN (from NaN/inf weights) counts as a violation
     violations = []
-    if worst <= 0:
+    if not worst > 0:
         violations.append(f"a signal in the tube has robustness {worst:+.4g} <= 0")
-    if speed > l_c:
+    if not speed <= l_c:
         violations.append(f"||dc/dt|| reaches {speed:.4g} > L_c = {l_c:g}")
-    if rate > l_r:
+    if not rate <= l_r:
         violations.append(f"|dr/dt| reaches {rate:.4g} > L_r = {l_r:g}")
-    if rmin < r_min:
+    if not rmin >= r_min:
         violations.append(f"r reaches {rmin:.4g} < r_d = {r_min:g}")
     return Falsification(signals, worst, speed, rate, rmin, violations)

@@ -91,6 +91,8 @@ def _proof_check(name: str, description: str, result: Any, lower: bool) -> Check
 def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
                 max_cells: int = 200_000) -> Verification:
     """Run every check of the certificate for ``net`` against ``spec`` and ``case``."""
+    from pinstt.tube.sanity import check_network
+    check_network(net, spec, f"tube checked against {case.path}")  # shape, horizon, finite weights: before any proof
     tube = case.tube
     l_c, l_r, r_d = float(tube["L_c"]), float(tube["L_r"]), float(tube["r_min"])
     tol = float(tube["float_tolerance"])
