@@ -20,7 +20,7 @@ tube:
   L_c: 0.4
   L_r: 0.05
   r_min: 0.02
-  float_tolerance: 3.0e-5       # 8 centre coordinates in float32: ||c32 - c|| + |r32 - r| reaches ~1e-5
+  float_tolerance: 1.0e-3       # covers the proven float32 error bound of the exported model (pinstt export prints it)
   grid_spacing: 0.1
   rate_margin: 0.05
   width: 64

@@ -11,6 +11,7 @@ tube:
   L_c: 0.25
   L_r: 0.05
   r_min: 0.02
+  float_tolerance: 1.0e-3       # covers the proven float32 error bound of the exported model (pinstt export prints it)
   grid_spacing: 0.05         # divides 18, 23, 120, 143; inflation (L_c + L_r) D / 2 = 7.5 mm
   rate_margin: 0.05
   width: 128

@@ -12,6 +12,7 @@ tube:
   L_c: 0.08
   L_r: 0.01
   r_min: 0.03
+  float_tolerance: 1.0e-3       # covers the proven float32 error bound of the exported model (pinstt export prints it)
   grid_spacing: 0.5
   width: 64
   depth: 3

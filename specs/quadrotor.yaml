@@ -14,6 +14,7 @@ tube:
   L_c: 1.0
   L_r: 0.5
   r_min: 0.1
+  float_tolerance: 1.0e-3       # covers the proven float32 error bound of the exported model (pinstt export prints it)
   grid_spacing: 0.05
   width: 32
   depth: 2

@@ -13,6 +13,7 @@ tube:
   L_c: 0.5
   L_r: 0.1
   r_min: 0.05
+  float_tolerance: 1.0e-3       # covers the proven float32 error bound of the exported model (pinstt export prints it)
   grid_spacing: 0.05
 controller:
   psi: {kind: tanh_cubic, gain: 5}

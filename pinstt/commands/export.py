@@ -1,4 +1,9 @@
-"""`pinstt export`: write verified.onnx for a tube whose certificate passed and matches it."""
+"""`pinstt export`: write verified.onnx for a tube whose certificate is re-derived exactly.
+
+The certificate file is not trusted: the verification is re-run on the tube with the current
+spec and settings and every field of the fresh certificate is compared with the file; the ONNX
+metadata is filled from the fresh one (docs/custody.md).
+"""
 
 from __future__ import annotations
 
@@ -8,8 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from pinstt.artifacts import input_hash, make_meta, read_json, sha256_file
+from pinstt.artifacts import make_meta, sha256_file
+from pinstt.commands.common import case_inputs, load_case_and_spec
 from pinstt.errors import ArtifactError, CertificateError
+from pinstt.tube.certificate import differences, load_certificate
+from pinstt.tube.custody import (WEIGHTS_KEY, check_certificate_inputs, embed_weights,
+                                 float32_cells, rederive)
 from pinstt.tube.export import export_onnx
 from pinstt.tube.store import load_tube
 
@@ -17,14 +26,28 @@ from pinstt.tube.store import load_tube
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tube", required=True, type=Path, help="tube.pt")
     parser.add_argument("--certificate", required=True, type=Path, help="certificate.json")
+    parser.add_argument("--case", type=Path, metavar="YAML",
+                        help="case settings to re-verify against (default: the one the "
+                             "certificate records)")
     parser.add_argument("-o", "--output", required=True, type=Path, help="verified.onnx")
     parser.add_argument("--log", type=Path, help="MCAP log of this run (default: beside the output)")
 
 
+def _case_path(args: argparse.Namespace, cert: dict) -> Path:
+    """The settings file: --case, else the path the certificate records."""
+    if args.case is not None:
+        return args.case
+    entry = cert["meta"]["inputs"].get("case")
+    if entry is None:
+        raise ArtifactError(f"{args.certificate}: records no case settings; pass --case")
+    return Path(entry["path"])
+
+
 def run(args: argparse.Namespace) -> int:
-    cert = read_json(args.certificate, "certificate")
-    if not cert.get("passed"):
-        failed = [c["name"] for c in cert.get("checks", []) if not c.get("passed")]
+    cert = load_certificate(args.certificate)
+    if cert.get("passed") is not True:
+        checks = cert.get("checks") if isinstance(cert.get("checks"), list) else []
+        failed = [str(c.get("name")) for c in checks if isinstance(c, dict) and not c.get("passed")]
         raise CertificateError(f"{args.certificate}: certificate did not pass (failed: "
                                f"{', '.join(failed) or 'unknown'}); refusing to export")
     net, tube_meta = load_tube(args.tube)  # first: refuses an unknown format version by name
@@ -32,37 +55,57 @@ def run(args: argparse.Namespace) -> int:
     if cert.get("tube_sha256") != tube_hash:
         raise ArtifactError(f"{args.certificate}: certifies a different tube than {args.tube} "
                             "(sha256 mismatch); rerun 'pinstt verify' on this tube")
-    spec_hash = input_hash(cert["meta"], "spec")
-    if input_hash(tube_meta, "spec") != spec_hash:
-        raise ArtifactError(f"{args.tube} and {args.certificate} were made from different specs")
-    spec_path = Path(cert["meta"]["inputs"]["spec"]["path"])
-    signal_names = ""
-    if spec_path.exists() and sha256_file(spec_path) == spec_hash:
-        from pinstt.stl import parse_file
+    case, spec = load_case_and_spec(_case_path(args, cert))
+    inputs = case_inputs(case)
+    check_certificate_inputs(cert, args.certificate, tube_meta, args.tube, inputs)
 
-        signal_names = ",".join(parse_file(spec_path).layout.names())
-    meta = make_meta("onnx", {"tube": args.tube, "certificate": args.certificate},
+    fresh = rederive(net, spec, case, cert["meta"], tube_hash)
+    if not fresh.passed:
+        raise CertificateError(f"{args.certificate}: re-running the verification on {args.tube} "
+                               f"fails ({', '.join(fresh.failed)}); refusing to export")
+    diffs = differences({k: v for k, v in fresh.certificate.items() if k != "meta"},
+                        {k: v for k, v in cert.items() if k != "meta"})
+    if diffs:
+        shown = "; ".join(diffs[:8]) + (f"; and {len(diffs) - 8} more" if len(diffs) > 8 else "")
+        raise ArtifactError(f"{args.certificate}: does not match a re-derivation of the "
+                            f"certificate ({len(diffs)} field(s) differ: {shown}); it was edited or "
+                            "made by another pinstt: rerun 'pinstt verify'; refusing to export")
+    good = fresh.certificate  # from here on only the re-derived values are used
+    meta = make_meta("onnx", {"tube": args.tube, "certificate": args.certificate, **inputs},
                      seed=tube_meta.get("seed"))
     metadata = {
         "pinstt_meta": json.dumps(meta),
-        "spec_sha256": spec_hash or "",
+        "certified": "true",
+        "spec_sha256": sha256_file(case.spec_path),
+        "case_sha256": sha256_file(case.path),
+        "case_path": str(case.path),
         "certificate_sha256": sha256_file(args.certificate),
         "tube_sha256": tube_hash,
-        "L_c": repr(cert["L_c"]), "L_r": repr(cert["L_r"]),
-        "horizon": repr(cert["horizon"]),
-        "signal_names": signal_names,
+        "weights_sha256": good["weights_sha256"],
+        WEIGHTS_KEY: embed_weights(net),
+        "L_c": repr(good["L_c"]), "L_r": repr(good["L_r"]),
+        "horizon": repr(good["horizon"]),
+        "tolerance": repr(good["tolerance"]),
+        "signal_names": ",".join(spec.layout.names()),
         "format_version": str(meta["format_version"]),
         "pinstt_version": meta["pinstt_version"],
     }
-    # dense check: 8 points per grid cell, the cells' ends included
-    grid = np.linspace(0.0, cert["horizon"], 8 * int(round(cert["horizon"] / cert["grid_spacing"])) + 1)
-    worst = export_onnx(net, args.output, metadata, grid, tolerance=float(cert["tolerance"]))
+    for part in ("tube", "tracking"):  # the certificate's verdict per part, when it has parts
+        if isinstance(good.get(part), dict) and "passed" in good[part]:
+            metadata[f"{part}_passed"] = json.dumps(good[part]["passed"])
+    horizon, spacing, tol = float(good["horizon"]), float(good["grid_spacing"]), float(good["tolerance"])
+    cells = float32_cells(horizon, spacing)
+    probe = np.linspace(0.0, horizon, 4 * int(round(horizon / spacing)) + 1)  # a test of the bound
+    check = export_onnx(net, args.output, metadata, probe, tolerance=tol, cells=cells)
     from pinstt.commands.common import write_stage_log
 
     write_stage_log(args.log or args.output.with_suffix(".mcap"),
                     make_meta("log", {"onnx": args.output}, stage="export"), "/export/check",
-                    [{"max_abs_difference": worst, "tolerance": float(cert["tolerance"]),
-                      "check_points": int(grid.size), "metadata": metadata}])
-    print(f"{args.output}: exported; onnxruntime matches the certified tube to {worst:.2e} "
-          f"(tolerance {cert['tolerance']:g})")
+                    [{"float32_error_bound": check.bound, "bound_where": check.bound_where,
+                      "observed_max_difference": check.observed, "tolerance": tol,
+                      "bound_cells": cells, "probe_points": int(probe.size),
+                      "metadata": {k: v for k, v in metadata.items() if k != WEIGHTS_KEY}}])
+    print(f"{args.output}: exported; certificate re-derived ({len(good['checks'])} checks "
+          f"match); float32 error proven <= {check.bound:.3g} over {cells} cells (observed "
+          f"{check.observed:.2e}; tolerance {tol:g})")
     return 0

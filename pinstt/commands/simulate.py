@@ -21,6 +21,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="MCAP log to write; the summary goes beside it as .json")
     parser.add_argument("--rollouts", type=int, help="Monte Carlo rollouts (default: simulation.rollouts)")
     parser.add_argument("--dt", type=float, help="control step in s (default: simulation.dt)")
+    parser.add_argument("--uncertified", action="store_true",
+                        help="run a tube not certified for this case (the log and summary are "
+                             "labelled UNCERTIFIED)")
 
 
 def system_settings(case, spec) -> dict:  # noqa: ANN001 - CaseConfig, Spec
@@ -47,7 +50,11 @@ def run(args: argparse.Namespace) -> int:
     if args.scenario not in case.scenarios:
         raise ConfigError(f"{case.path}: no scenario '{args.scenario}' (known: "
                           f"{', '.join(case.scenarios)}); add it under 'scenarios:'")
-    tube = TubeModel(args.tube)
+    tube = TubeModel(args.tube, case=args.case, uncertified=args.uncertified)
+    label = "certified" if tube.certified else "UNCERTIFIED"
+    if not tube.certified:
+        print(f"{args.tube}: UNCERTIFIED tube (--uncertified): nothing about this run is "
+              f"guaranteed; the log and summary are labelled UNCERTIFIED")
     dt = float(args.dt or case.simulation["dt"])
     rollouts = int(args.rollouts or case.simulation["rollouts"])
     # robustness of the actual trajectory, sampled at the control step; the spec's interval
@@ -59,12 +66,15 @@ def run(args: argparse.Namespace) -> int:
                           case.scenarios[args.scenario], t_final=spec.horizon, dt=dt,
                           rollouts=rollouts, robustness_fn=rho, regions_for_scene=dict(spec.regions),
                           lipschitz=(float(case.tube["L_c"]), float(case.tube["L_r"])))
+    if isinstance(result.summary, dict):
+        result.summary["certification"] = label
     mcap_path, summary_path = write_simulation_log(
         result, args.output, inputs={"spec": case.spec_path, "case": case.path, "tube": args.tube},
-        seed=case.scenarios[args.scenario].get("seed"), extra_meta={"scenario": args.scenario,
-                                                                    "case": case.name})
+        seed=case.scenarios[args.scenario].get("seed"),
+        extra_meta={"scenario": args.scenario, "case": case.name, "certification": label})
     summary = json.loads(Path(summary_path).read_text())["summary"]
-    print(format_summary(mcap_path, args.scenario, summary))
+    print(format_summary(mcap_path, args.scenario, summary)
+          + ("" if tube.certified else "\n  UNCERTIFIED tube: no guarantee holds for this run"))
     return 0
 
 

@@ -10,6 +10,7 @@ from pinstt.artifacts import make_meta, sha256_file, write_json
 from pinstt.commands.common import (add_case_argument, case_inputs, check_upstream,
                                     load_case_and_spec)
 from pinstt.errors import CertificateError
+from pinstt.tube.certificate import build_certificate
 from pinstt.tube.store import load_tube
 from pinstt.tube.verify import Verification, verify_tube
 
@@ -56,19 +57,7 @@ def run(args: argparse.Namespace) -> int:
     check_upstream(tube_meta, args.tube, inputs)
     result = verify_tube(net, spec, case)
     meta = make_meta("certificate", {**inputs, "tube": args.tube}, seed=tube_meta.get("seed"))
-    certificate = {
-        "meta": meta,
-        "passed": result.passed,
-        "tube_sha256": sha256_file(args.tube),
-        "tolerance": result.tolerance,
-        "grid_spacing": result.grid_spacing,
-        "inflation": result.inflation,
-        "horizon": spec.horizon,
-        "L_c": float(case.tube["L_c"]),
-        "L_r": float(case.tube["L_r"]),
-        "checks": [c.as_json() for c in result.checks],
-        "paper_condition": result.paper_condition,
-    }
+    certificate = build_certificate(result, spec, case, meta, sha256_file(args.tube), net)
     write_json(args.output, certificate)
     write_verification_log(args.log or args.output.with_suffix(".mcap"), result,
                            make_meta("log", {"certificate": args.output}, stage="verify"))

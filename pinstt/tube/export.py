@@ -6,8 +6,10 @@ package, which is not a dependency, and the TorchScript exporter still works but
 deprecated and warns. The network is a fixed MLP with an explicit forward-mode derivative, so
 building the graph by hand is short, exact (same formula as ``TubeNet.forward``), depends on no
 exporter's tracing behaviour, and lets us pick a numerically safe softplus and an old opset /
-IR version that any onnxruntime on a robot can run. The result is checked against the float64
-network with onnxruntime before it is renamed into place.
+IR version that any onnxruntime on a robot can run. Before anything is written, the float32
+model's error against the float64 network is bounded soundly over every time cell
+(:mod:`pinstt.tube.float32`); onnxruntime is then run at probe times, whose errors must lie
+within that bound, before the file is renamed into place.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from __future__ import annotations
 import copy
 import os
 from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import onnx
@@ -25,6 +29,9 @@ from pinstt import __version__
 from pinstt.artifacts import atomic_path
 from pinstt.errors import CertificateError
 from pinstt.tube.network import TubeNet
+
+if TYPE_CHECKING:
+    from pinstt.tube.float32 import Float32Bound
 
 #: ONNX opset and IR version of the exported graph (onnxruntime >= 1.13 runs them).
 OPSET = 17
@@ -75,6 +82,9 @@ def _graph(net: TubeNet) -> onnx.ModelProto:
             inner = node("Add", ["one", node("Mul", [z, one_minus], f"zoms{i}")], f"inner{i}")
             slope = node("Mul", [sig, inner], f"slope{i}")
         h, dh = a, node("Mul", [slope, dz], f"dh{i}")
+    if dh is None:  # depth 0 (affine tube): dh/dt = gain for every time, shape (N, 1)
+        dh = node("Expand", [const("dh_in", np.array([[gain]])), node("Shape", [t2], "t_shape")],
+                  "dh_in_n")
 
     d = net.dim
     head_w, head_b = w64(net.head.weight), w64(net.head.bias)
@@ -129,26 +139,39 @@ def _reference(net: TubeNet, t: np.ndarray) -> list[np.ndarray]:
         return [x.numpy() for x in ref(torch.from_numpy(np.asarray(t, dtype=np.float64)))]
 
 
-def export_onnx(net: TubeNet, path: str | os.PathLike[str], metadata: Mapping[str, str],
-                check_times: np.ndarray, tolerance: float) -> float:
-    """Write ``net`` as a single-file ONNX model, check it against the float64 network.
+@dataclass(frozen=True)
+class ExportCheck:
+    """What export proved and observed about the float32 model against the float64 network."""
 
-    Returns the largest absolute difference found (for the certificate / log).
+    bound: float  # sound bound over every time cell (centre + radius, and rates)
+    bound_where: str
+    observed: float  # largest difference onnxruntime showed at the probe times
+    observed_where: str
+    cells: int
+
+
+def export_onnx(net: TubeNet, path: str | os.PathLike[str], metadata: Mapping[str, str],
+                check_times: np.ndarray, tolerance: float, *, cells: int = 1024) -> ExportCheck:
+    """Write ``net`` as a single-file ONNX model once its float32 error is proven within tolerance.
 
     Parameters
     ----------
-    net : the trained tube network.
+    net : the certified tube network.
     path : destination ``.onnx`` file (written atomically; untouched on failure).
     metadata : string key/value pairs stored as ONNX ``metadata_props``; ``dim`` and
         ``t_final`` are added from ``net`` when absent (and must agree with it when given).
-    check_times : (M,) times at which onnxruntime must reproduce the network.
-    tolerance : largest accepted absolute difference, over all outputs, between onnxruntime
-        (float32) and the float64 network; a larger one raises :class:`CertificateError`.
+    check_times : (M,) probe times at which onnxruntime is run: its error there must lie
+        within the proven bound (a test of the bound's assumptions, not the proof).
+    tolerance : largest accepted error between the float32 model and the float64 network:
+        ``||c32 - c|| + |r32 - r|`` and the rates' largest component error, bounded soundly over
+        ``cells`` equal cells of ``[0, t_final]`` (:mod:`pinstt.tube.float32`); a larger bound
+        raises :class:`CertificateError` before anything is written.
 
     The model has input ``t`` (N,) float32 and outputs ``c`` (N, dim), ``r`` (N,),
-    ``dc`` (N, dim), ``dr`` (N,). Times are rounded to float32 before the float64 reference
-    is evaluated, so the difference measures the model, not the rounding of ``t``.
+    ``dc`` (N, dim), ``dr`` (N,).
     """
+    from pinstt.tube.float32 import float32_error_bound
+
     if not isinstance(net, TubeNet):
         raise TypeError(f"expected a TubeNet, got {type(net).__name__}")
     tolerance = float(tolerance)
@@ -168,20 +191,27 @@ def export_onnx(net: TubeNet, path: str | os.PathLike[str], metadata: Mapping[st
         elif not _same(key, meta[key], value):
             raise ValueError(f"metadata {key}={meta[key]!r} disagrees with the network ({value})")
 
+    bound = float32_error_bound(net, cells)
+    if not bound.worst <= tolerance:
+        raise CertificateError(
+            f"the float32 model's proven error bound {bound.worst:.3g} ({bound.where()}) exceeds "
+            f"the tolerance {tolerance:.3g} by {bound.worst - tolerance:.3g}; raise "
+            "tube.float_tolerance to at least that bound and re-verify; the model was not written")
+    meta.setdefault("float32_error_bound", repr(bound.worst))
     model = _graph(net)
     helper.set_model_props(model, meta)
     onnx.checker.check_model(model, full_check=True)
 
     with atomic_path(path) as tmp:
         tmp.write_bytes(model.SerializeToString())
-        worst = _check_file(net, tmp, times, tolerance)
-    return worst
+        observed, where = _check_file(net, tmp, times, bound)
+    return ExportCheck(bound.worst, bound.where(), observed, where, int(cells))
 
 
 def _check_file(net: TubeNet, file: os.PathLike[str], times: np.ndarray,
-                tolerance: float) -> float:
-    """Run the written model with onnxruntime; return its largest difference from float64
-    (``||c32 - c|| + |r32 - r|`` and the rates' largest component error)."""
+                bound: "Float32Bound") -> tuple[float, str]:
+    """Run the written model with onnxruntime; its error at every probe time must lie within
+    the proven bound of that time's cell. Returns the largest error seen and where."""
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
@@ -196,6 +226,7 @@ def _check_file(net: TubeNet, file: os.PathLike[str], times: np.ndarray,
     other = 7 if times.size != 7 else 5
     batches = [times, np.linspace(float(times.min()), float(times.max()), other)]
     worst, where = 0.0, ""
+    n_cells = bound.t_lo.size
     for batch in batches:
         t32 = batch.astype(np.float32)
         got = sess.run(list(OUTPUT_NAMES), {"t": t32})
@@ -206,20 +237,25 @@ def _check_file(net: TubeNet, file: os.PathLike[str], times: np.ndarray,
             if g.shape != r.shape:
                 raise CertificateError(f"exported ONNX output {name} has shape {g.shape}, "
                                        f"expected {r.shape}")
-        # what the certificate's tolerance must cover: every deployed ball lies in the certified
-        # ball inflated by ||c32 - c|| + |r32 - r| (2-norm over the whole centre, which bounds
-        # every agent's own); the rates are compared per component
+        # every deployed ball lies in the certified ball inflated by ||c32 - c|| + |r32 - r|
+        # (2-norm over the whole centre, which bounds every agent's own); rates per component
         cover = (np.linalg.norm(got[0].astype(np.float64) - ref[0], axis=-1)
                  + np.abs(got[1].astype(np.float64) - ref[1]))
         rates = np.maximum(np.abs(got[2].astype(np.float64) - ref[2]).max(axis=-1),
                            np.abs(got[3].astype(np.float64) - ref[3]))
-        for label, diff in (("centre + radius", cover), ("rates", rates)):
+        inside = (batch >= 0.0) & (batch <= float(bound.t_hi[-1]))
+        cell = np.clip(np.searchsorted(bound.t_hi, batch), 0, n_cells - 1)
+        for label, diff, limit in (("centre + radius", cover, bound.cover),
+                                   ("rates", rates, bound.rates)):
             diff = np.where(np.isnan(diff), np.inf, diff)
+            over = inside & ~(diff <= limit[cell])
+            if np.any(over):
+                k = int(np.argmax(over))
+                raise CertificateError(
+                    f"onnxruntime's float32 {label} error {diff[k]:.3g} at t={batch[k]:.6g} "
+                    f"exceeds the proven bound {limit[cell[k]]:.3g}: this onnxruntime breaks the "
+                    "accuracy assumed of its kernels (docs/custody.md); the model was not written")
             if diff.size and float(diff.max()) > worst:
                 k = int(np.argmax(diff))
                 worst, where = float(diff.max()), f"{label} at t={float(batch[k]):.6g}"
-    if not worst <= tolerance:
-        raise CertificateError(
-            f"exported ONNX model differs from the float64 network by {worst:.3g} "
-            f"({where}), more than the tolerance {tolerance:.3g}; the model was not written")
-    return worst
+    return worst, where

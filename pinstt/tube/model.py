@@ -30,6 +30,10 @@ class TubeModel:
     path : the ``.onnx`` file (input ``t`` (N,), outputs ``c`` (N, dim), ``r`` (N,),
         ``dc`` (N, dim), ``dr`` (N,)).
     threads : onnxruntime intra-op threads (1 keeps single-call latency low and predictable).
+    case : the case settings (``specs/<case>.yaml``) the tube must be certified for; default:
+        the settings file recorded at export. The tube is refused unless its certification is
+        re-derived for them (:func:`pinstt.tube.custody.check_onnx`; docs/custody.md).
+    uncertified : skip that check (``certified`` is then False; label what you make with it).
 
     Attributes
     ----------
@@ -41,7 +45,8 @@ class TubeModel:
         to None.
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, threads: int = 1) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, threads: int = 1,
+                 case: str | os.PathLike[str] | None = None, uncertified: bool = False) -> None:
         import onnxruntime as ort
 
         self.path = Path(path)
@@ -79,6 +84,15 @@ class TubeModel:
                 raise ArtifactError(f"{self.path}: metadata {META_KEY} is not valid JSON "
                                     f"({exc.msg})") from None
             self.meta = check_meta(record, "onnx", self.path)
+
+        #: whether the tube was re-derived as certified for the case (False with uncertified)
+        self.certified = False
+        self.float32_bound: float | None = None
+        if not uncertified:
+            from pinstt.tube.custody import check_onnx
+
+            custody = check_onnx(self.path, self.metadata, None if case is None else Path(case))
+            self.certified, self.float32_bound = True, custody.float32_bound
 
         shape = outputs["c"].shape
         static_dim = shape[1] if len(shape) == 2 and isinstance(shape[1], int) else None

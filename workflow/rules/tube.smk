@@ -78,6 +78,8 @@ rule verify:
 
 rule export:
     input:
+        spec=spec_file,
+        settings="specs/{case}.yaml",
         tube="artifacts/{case}/tube.pt",
         certificate="artifacts/{case}/certificate.json",
     output:
@@ -94,5 +96,5 @@ rule export:
         mem_mb=1000,
         runtime=5,
     shell:
-        "pinstt export --tube {input.tube} --certificate {input.certificate} -o {output.onnx} "
+        "pinstt export --case {input.settings} --tube {input.tube} --certificate {input.certificate} -o {output.onnx} "
         "--log {log.mcap} 2>&1 | tee {log.text}"
