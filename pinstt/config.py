@@ -104,7 +104,7 @@ SCHEMA: dict[str, Any] = _obj({
 DEFAULTS: dict[str, Any] = {
     "tube": {"r_min": 0.05, "width": 32, "depth": 2, "activation": "tanh",
              "robustness": "interval", "grid_spacing": 0.05, "delta": 0.01, "start_margin": 0.01,
-             "rate_margin": 0.1, "float_tolerance": 1e-5, "directions": 8, "fractions": 3},
+             "rate_margin": 0.1, "float_tolerance": 1e-3, "directions": 8, "fractions": 3},
     "training": {"optimizer": "adam", "learning_rate": 0.03, "max_epochs": 5000, "patience": 400,
                  "seed": 0, "threads": 1, "dtype": "float32",
                  "soft_temperature": 0.25, "soft_decay": 0.98,

@@ -10,6 +10,7 @@ from pinstt.artifacts import make_meta, sha256_file, write_json
 from pinstt.commands.common import (add_case_argument, case_inputs, check_upstream,
                                     load_case_and_spec)
 from pinstt.errors import CertificateError
+from pinstt.tube.certificate import build_certificate
 from pinstt.tube.store import load_tube
 from pinstt.tube.verify import Verification, verify_tube
 
@@ -35,13 +36,6 @@ def summary(v: Verification) -> str:
     lines.append(f"paper Thm 3.3 (eta_hat + L eps <= 0): {p['value']:+.4g} "
                  f"({'holds' if p['holds'] else 'does not hold'}; informational)")
     return "\n".join(lines)
-
-
-def tracking_verdict(v: Verification) -> dict:
-    """The tracking part in a few fields: proven or not, by how much, the proven abar_r."""
-    failed = v.failed("tracking")
-    return {"proven": v.tracking_proven, **v.tracking,
-            "failed": [{"name": c.name, "margin": c.margin} for c in failed]}
 
 
 def tracking_line(v: Verification) -> str:
@@ -80,22 +74,7 @@ def run(args: argparse.Namespace) -> int:
     check_upstream(tube_meta, args.tube, inputs)
     result = verify_tube(net, spec, case)
     meta = make_meta("certificate", {**inputs, "tube": args.tube}, seed=tube_meta.get("seed"))
-    certificate = {
-        "meta": meta,
-        "passed": result.passed,
-        "tube_sha256": sha256_file(args.tube),
-        "tolerance": result.tolerance,
-        "grid_spacing": result.grid_spacing,
-        "inflation": result.inflation,
-        "horizon": spec.horizon,
-        "L_c": float(case.tube["L_c"]),
-        "L_r": float(case.tube["L_r"]),
-        "checks": [c.as_json() for c in result.checks],
-        "tube": {"passed": result.passed,
-                 "checks": [c.name for c in result.checks if c.part == "tube"]},
-        "tracking": tracking_verdict(result),
-        "paper_condition": result.paper_condition,
-    }
+    certificate = build_certificate(result, spec, case, meta, sha256_file(args.tube), net)
     write_json(args.output, certificate)
     write_verification_log(args.log or args.output.with_suffix(".mcap"), result,
                            make_meta("log", {"certificate": args.output}, stage="verify"))
