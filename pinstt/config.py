@@ -13,9 +13,9 @@ from pathlib import Path
 from typing import Any
 
 import jsonschema
-import yaml
 
 from pinstt.errors import ConfigError
+from pinstt.settings_file import check_numbers, read_yaml
 
 _NUM = {"type": "number"}
 _POS = {"type": "number", "exclusiveMinimum": 0}
@@ -23,6 +23,11 @@ _NONNEG = {"type": "number", "minimum": 0}
 _VEC = {"oneOf": [_POS, {"type": "array", "items": _POS, "minItems": 1}]}
 _VEC0 = {"oneOf": [_NONNEG, {"type": "array", "items": _NONNEG, "minItems": 1}]}
 _POINT = {"type": "array", "items": _NUM, "minItems": 1}
+
+
+def _count(low: int, high: int) -> dict[str, Any]:
+    """An integer setting in [low, high] (the caps keep a typo from allocating without bound)."""
+    return {"type": "integer", "minimum": low, "maximum": high}
 
 
 def _obj(props: dict[str, Any], required: tuple[str, ...] = ()) -> dict[str, Any]:
@@ -35,8 +40,8 @@ SCHEMA: dict[str, Any] = _obj({
     "description": {"type": "string"},
     "system": _obj({
         "model": {"enum": ["double_integrator", "multi_agent", "franka"]},
-        "dim": {"type": "integer", "minimum": 1},
-        "agents": {"type": "integer", "minimum": 1},
+        "dim": _count(1, 64),
+        "agents": _count(1, 256),
         "velocity_limit": _VEC,
         "acceleration_limit": _VEC,
         "torque_limit": _VEC,
@@ -44,7 +49,7 @@ SCHEMA: dict[str, Any] = _obj({
         "initial_state": _POINT,
         "initial_velocity": _POINT,
         "initial_joints": _POINT,
-        "substeps": {"type": "integer", "minimum": 1},
+        "substeps": _count(1, 1000),
         "integrator": {"enum": ["euler", "rk4"]},
         "armature": _VEC0,
         "workspace": {"type": "array", "items": {"type": "array", "items": _NUM,
@@ -52,30 +57,30 @@ SCHEMA: dict[str, Any] = _obj({
     }, ("model", "initial_state")),
     "tube": _obj({
         "L_c": _POS, "L_r": _POS, "r_min": _POS, "r_max": _POS,
-        "width": {"type": "integer", "minimum": 1}, "depth": {"type": "integer", "minimum": 1},
+        "width": _count(1, 1024), "depth": _count(1, 16),
         "activation": {"enum": ["tanh", "silu"]},
         "robustness": {"enum": ["interval", "sampled"]},
         "grid_spacing": _POS, "delta": _NONNEG, "start_margin": _NONNEG,
         "rate_margin": {"type": "number", "minimum": 0, "exclusiveMaximum": 1},
         "float_tolerance": _NONNEG,
         "eta_hat": {"oneOf": [{"const": "paper"}, _NONNEG]},
-        "directions": {"type": "integer", "minimum": 1},
-        "fractions": {"type": "integer", "minimum": 1},
+        "directions": _count(1, 4096),
+        "fractions": _count(1, 4096),
     }, ("L_c", "L_r")),
     "training": _obj({
         "optimizer": {"enum": ["adam"]},
         "learning_rate": _POS,
-        "max_epochs": {"type": "integer", "minimum": 1},
-        "patience": {"type": "integer", "minimum": 1},
-        "seed": {"type": "integer"},
-        "threads": {"type": "integer", "minimum": 1},
+        "max_epochs": _count(1, 10**7),
+        "patience": _count(1, 10**7),
+        "seed": _count(0, 2**32 - 1),
+        "threads": _count(1, 256),
         "dtype": {"enum": ["float32", "float64"]},
         "soft_temperature": _NONNEG,
         "soft_decay": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
         "weights": _obj({k: _NONNEG for k in ("radius", "robustness", "speed", "radius_rate",
                                                "start")}),
         "warm_start": _obj({  # pinstt/tube/warm_start.py
-            "epochs": {"type": "integer", "minimum": 0}, "radius": _POS, "learning_rate": _POS,
+            "epochs": _count(0, 10**6), "radius": _POS, "learning_rate": _POS,
             "timescale": _POS,
             "waypoints": {"type": "array", "minItems": 1, "items": _obj({
                 "t": _NONNEG, "at": {"type": ["string", "array"]},
@@ -93,7 +98,7 @@ SCHEMA: dict[str, Any] = _obj({
         "dls_damping": _NONNEG, "nullspace_gain": _NONNEG, "nullspace_speed": _NONNEG,
         "q_rest": _POINT,
     }),
-    "simulation": _obj({"dt": _POS, "rollouts": {"type": "integer", "minimum": 1}}),
+    "simulation": _obj({"dt": _POS, "rollouts": _count(1, 10**5)}),
     "scenarios": {"type": "object", "additionalProperties": {"type": "object"}},
 }, ("system", "tube"))
 
@@ -164,18 +169,12 @@ def _key_path(err: jsonschema.ValidationError) -> str:
 def load_case(path: str | Path, *, overrides: dict[str, Any] | None = None) -> CaseConfig:
     """Load and validate a case settings file; ``overrides`` (nested dict) win over the file."""
     path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such case settings file") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
-        raise ConfigError(f"{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    raw = read_yaml(path)
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: expected a mapping of settings (system:, tube:, ...)")
     if overrides:
         raw = _merge(raw, overrides)
+    check_numbers(raw, path)
     errors = sorted(jsonschema.Draft202012Validator(SCHEMA).iter_errors(raw),
                     key=lambda e: list(map(str, e.absolute_path)))
     if errors:

@@ -9,6 +9,7 @@ from typing import Any
 from pinstt.artifacts import input_hash, sha256_file
 from pinstt.config import CaseConfig, load_case
 from pinstt.errors import ArtifactError
+from pinstt.preflight import check_case
 from pinstt.stl import ir, parse_file
 
 
@@ -19,9 +20,11 @@ def add_case_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def load_case_and_spec(path: Path) -> tuple[CaseConfig, ir.Spec]:
-    """The validated case settings and its parsed, checked spec."""
+    """The validated case settings (all that any later stage reads) and its parsed spec."""
     case = load_case(path)
-    return case, parse_file(case.spec_path)
+    spec = parse_file(case.spec_path)
+    check_case(case, spec)
+    return case, spec
 
 
 def case_inputs(case: CaseConfig) -> dict[str, Path]:
@@ -40,6 +43,13 @@ def write_stage_log(path: Path, meta: dict, topic: str, messages: list[dict]) ->
 
 def check_upstream(meta: dict[str, Any], path: Path, inputs: dict[str, Path]) -> None:
     """Refuse an upstream artifact made from different spec/case files than the current ones."""
+    recorded_case = (meta.get("inputs", {}).get("case") or {}).get("path")
+    current_case = inputs.get("case")
+    if recorded_case and current_case is not None and Path(recorded_case).stem != \
+            Path(current_case).stem and input_hash(meta, "case") != sha256_file(current_case):
+        raise ArtifactError(f"{path}: was made for another case, '{Path(recorded_case).stem}' "
+                            f"(from {recorded_case}), not '{Path(current_case).stem}' "
+                            f"({current_case}); use this case's own artifacts")
     for name, current in inputs.items():
         recorded = input_hash(meta, name)
         if recorded is not None and recorded != sha256_file(current):
