@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import errno
 import hashlib
 import json
 import os
@@ -19,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from pinstt import __version__
-from pinstt.errors import ArtifactError
+from pinstt.errors import ArtifactError, OutputError
 
 #: Format version of each artifact kind. Bump one when its layout changes; stages refuse others.
 FORMAT_VERSIONS: dict[str, int] = {
@@ -103,26 +104,70 @@ def file_mode() -> int:
     return 0o666 & ~current_umask()
 
 
+#: errno values that mean "this output cannot be written here", reported without a traceback
+WRITE_ERRNOS = {errno.ENOSPC: "no space left on the device (disk full)",
+                errno.EDQUOT: "disk quota exceeded",
+                errno.EROFS: "the file system is read-only",
+                errno.EACCES: "permission denied",
+                errno.EPERM: "operation not permitted",
+                errno.EFBIG: "file too large for this file system",
+                errno.ENOTDIR: "a part of the path is a file, not a folder",
+                errno.EISDIR: "is a folder"}
+
+
+def output_error(path: str | os.PathLike[str], exc: OSError) -> OutputError:
+    """A plain message for an OSError met while writing the output ``path``."""
+    reason = WRITE_ERRNOS.get(exc.errno or 0, exc.strerror or str(exc))
+    return OutputError(f"{path}: cannot write the output ({reason}); nothing was written")
+
+
+def check_writable(path: str | os.PathLike[str]) -> None:
+    """Refuse, before any work, an output that cannot be created: try a file in the nearest
+    existing folder on its path (creating nothing that stays)."""
+    target = Path(path)
+    if target.is_dir():
+        raise OutputError(f"{target}: is a folder; give the file to write (e.g. "
+                          f"{target / 'out'}{target.suffix})")
+    folder = target.parent
+    while not folder.exists() and folder != folder.parent:  # the folders made later, on writing
+        folder = folder.parent
+    try:
+        if not folder.is_dir():
+            raise OSError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), str(folder))
+        fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".probe", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise output_error(target, exc) from None
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
 
     On any exception (KeyboardInterrupt included) the temporary file is removed and
-    ``path`` is left untouched. The final file has the mode of a normally created file
+    ``path`` is left untouched; a write that fails for want of space or permission is an
+    :class:`OutputError`. The final file has the mode of a normally created file
     (``0o666`` less the umask), not mkstemp's 0600.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
+                                        dir=target.parent)
+    except OSError as exc:
+        raise output_error(target, exc) from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
         yield tmp
         os.chmod(tmp, file_mode())
         os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
             tmp.unlink()
+        if isinstance(exc, OSError) and exc.errno in WRITE_ERRNOS:
+            raise output_error(target, exc) from None
         raise
 
 

@@ -1,6 +1,7 @@
 """The `pinstt` command: one sub-command per stage; errors become messages and exit codes.
 
-Exit codes: 0 success, 1 internal error, 2 bad input (spec, config, artifact, trajectory),
+Exit codes: 0 success, 1 internal error, 2 bad input (spec, config, artifact, trajectory) or an
+output that cannot be written (read-only folder, disk full),
 3 infeasible task, 4 certificate failed, 130 interrupted (SIGINT, Ctrl-C), 143 terminated
 (SIGTERM, e.g. a cancelled Snakemake or cluster job). An interrupted or terminated stage
 leaves no artifact and no temporary file: every write is atomic (pinstt.artifacts.atomic_path).
@@ -99,6 +100,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into `head` and closed early
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a log or summary that could not be written: disk full, read-only
+        from pinstt.artifacts import WRITE_ERRNOS, output_error
+
+        if exc.errno not in WRITE_ERRNOS:
+            raise
+        error = output_error(exc.filename or "output", exc)
+        print(f"pinstt {argv[0]}: {error}", file=sys.stderr)
+        return error.exit_code
     except KeyboardInterrupt:
         print(f"pinstt {argv[0]}: interrupted; no artifact was written", file=sys.stderr)
         return 130

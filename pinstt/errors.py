@@ -48,6 +48,12 @@ class ArtifactError(PinsttError):
     exit_code = 2
 
 
+class OutputError(PinsttError):
+    """An output that cannot be written (read-only or missing folder, disk full, no permission)."""
+
+    exit_code = 2
+
+
 class TrajectoryError(PinsttError, ValueError):
     """A trajectory that cannot be evaluated (too short, wrong columns, bad time grid)."""
 

@@ -24,6 +24,8 @@ WORK_LIMIT = 1e14
 MAX_TIME_POINTS = 2_000_000
 #: most control steps of one simulated run
 MAX_SIM_STEPS = 10_000_000
+#: most Monte Carlo rollouts of one simulate run (the schema caps simulation.rollouts too)
+MAX_ROLLOUTS = 100_000
 
 
 @dataclass(frozen=True)

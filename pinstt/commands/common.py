@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from pinstt.artifacts import input_hash, sha256_file
+from pinstt.artifacts import check_writable, input_hash, sha256_file
 from pinstt.config import CaseConfig, load_case
 from pinstt.errors import ArtifactError
 from pinstt.preflight import check_case
@@ -25,6 +25,13 @@ def load_case_and_spec(path: Path) -> tuple[CaseConfig, ir.Spec]:
     spec = parse_file(case.spec_path)
     check_case(case, spec)
     return case, spec
+
+
+def check_outputs(*paths: Path | None) -> None:
+    """Refuse now, before the work, outputs that cannot be written (folder read-only, full)."""
+    for path in paths:
+        if path is not None:
+            check_writable(path)
 
 
 def case_inputs(case: CaseConfig) -> dict[str, Path]:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from pinstt.artifacts import input_hash, make_meta, read_json, sha256_file
+from pinstt.commands.common import check_outputs
 from pinstt.errors import ArtifactError, CertificateError
 from pinstt.tube.export import export_onnx
 from pinstt.tube.store import load_tube
@@ -22,6 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs(args.output, args.log)
     cert = read_json(args.certificate, "certificate")
     if not cert.get("passed"):
         failed = [c["name"] for c in cert.get("checks", []) if not c.get("passed")]

@@ -83,15 +83,27 @@ def load_csv(path: Path, layout: ir.SignalLayout) -> tuple[np.ndarray, np.ndarra
     return data[:, 0], data[:, 1:]
 
 
+def _is_npy(path: Path) -> bool:
+    """Whether ``path`` starts with the magic bytes of a single ``.npy`` array."""
+    with path.open("rb") as handle:
+        return handle.read(6) == b"\x93NUMPY"
+
+
 def load_npz(path: Path, layout: ir.SignalLayout) -> tuple[np.ndarray, np.ndarray]:
     """Read ``t`` (N,) and ``x`` (N, dim) from an NPZ archive."""
+    if not path.exists():
+        raise _fail(path, "no such trajectory file")
+    if path.is_dir() or not zipfile.is_zipfile(path):
+        kind = "an empty file" if path.is_file() and path.stat().st_size == 0 else \
+            "a single .npy array" if _is_npy(path) else "not an NPZ (zip) archive"
+        raise _fail(path, f"cannot read NPZ: {kind}; expected an archive with arrays t (N,) and "
+                          "x (N, dim), e.g. numpy.savez(path, t=t, x=x)")
     try:
         with np.load(path, allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}
-    except FileNotFoundError:
-        raise _fail(path, "no such trajectory file") from None
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise _fail(path, f"cannot read NPZ ({exc})") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise _fail(path, f"cannot read NPZ ({first})") from None
     for key in ("t", "x"):
         if key not in arrays:
             raise _fail(path, f"NPZ has no array '{key}' (it has: {', '.join(arrays) or 'nothing'}); "

@@ -6,8 +6,8 @@ import argparse
 from pathlib import Path
 
 from pinstt.artifacts import make_meta
-from pinstt.commands.common import (add_case_argument, case_inputs, load_case_and_spec,
-                                    write_stage_log)
+from pinstt.commands.common import (add_case_argument, case_inputs, check_outputs,
+                                    load_case_and_spec, write_stage_log)
 from pinstt.tube.collocation import make_collocation, write_collocation
 
 
@@ -19,6 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     case, spec = load_case_and_spec(args.case)
+    check_outputs(args.output, args.log)
     coll = make_collocation(spec, case.tube, str(case.path))
     meta = make_meta("collocation", case_inputs(case), seed=None, grid_spacing=coll.spacing,
                      eps=coll.eps, time_points=int(coll.t.size), ball_samples=int(coll.lam.size))

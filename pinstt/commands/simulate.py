@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pinstt.commands.common import add_case_argument, load_case_and_spec
+from pinstt.commands.common import add_case_argument, check_outputs, load_case_and_spec
 from pinstt.errors import ConfigError
+from pinstt.preflight import MAX_ROLLOUTS, MAX_SIM_STEPS
 from pinstt.stl.semantics import robustness
 
 
@@ -47,9 +48,15 @@ def run(args: argparse.Namespace) -> int:
     if args.scenario not in case.scenarios:
         raise ConfigError(f"{case.path}: no scenario '{args.scenario}' (known: "
                           f"{', '.join(case.scenarios)}); add it under 'scenarios:'")
+    check_outputs(args.output, args.output.with_suffix(".json"))
+    if args.rollouts is not None and not 1 <= args.rollouts <= MAX_ROLLOUTS:
+        raise ConfigError(f"--rollouts {args.rollouts}: expected 1 to {MAX_ROLLOUTS} rollouts")
+    if args.dt is not None and not spec.horizon / MAX_SIM_STEPS <= args.dt <= spec.horizon:
+        raise ConfigError(f"--dt {args.dt:g}: expected a step in [{spec.horizon / MAX_SIM_STEPS:g}, "
+                          f"{spec.horizon:g}] s (at most {MAX_SIM_STEPS} steps over the horizon)")
     tube = TubeModel(args.tube)
-    dt = float(args.dt or case.simulation["dt"])
-    rollouts = int(args.rollouts or case.simulation["rollouts"])
+    dt = float(case.simulation["dt"] if args.dt is None else args.dt)
+    rollouts = int(case.simulation["rollouts"] if args.rollouts is None else args.rollouts)
     # robustness of the actual trajectory, sampled at the control step; the spec's interval
     # bounds must be multiples of dt (true for the default 0.01 s and every shipped case)
     def rho(traj: np.ndarray, step: float) -> float:

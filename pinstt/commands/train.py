@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from pinstt.artifacts import make_meta
-from pinstt.commands.common import (add_case_argument, case_inputs, check_upstream,
+from pinstt.commands.common import (add_case_argument, case_inputs, check_outputs, check_upstream,
                                     load_case_and_spec)
 from pinstt.errors import InfeasibleError
 from pinstt.tube.collocation import read_collocation
@@ -38,6 +38,7 @@ def write_training_log(path: Path, report: TrainReport, meta: dict[str, Any]) ->
 
 def run(args: argparse.Namespace) -> int:
     case, spec = load_case_and_spec(args.case)
+    check_outputs(args.output, args.log)
     if args.seed is not None:
         case.training["seed"] = args.seed
     coll, coll_meta = read_collocation(args.collocation)

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from pinstt.artifacts import make_meta, sha256_file, write_json
-from pinstt.commands.common import (add_case_argument, case_inputs, check_upstream,
+from pinstt.commands.common import (add_case_argument, case_inputs, check_outputs, check_upstream,
                                     load_case_and_spec)
 from pinstt.errors import CertificateError
 from pinstt.tube.store import load_tube
@@ -51,6 +51,7 @@ def write_verification_log(path: Path, v: Verification, meta: dict) -> None:
 
 def run(args: argparse.Namespace) -> int:
     case, spec = load_case_and_spec(args.case)
+    check_outputs(args.output, args.log)
     net, tube_meta = load_tube(args.tube)
     inputs = case_inputs(case)
     check_upstream(tube_meta, args.tube, inputs)

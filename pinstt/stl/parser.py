@@ -45,18 +45,44 @@ def caret_context(text: str, line: int | None, column: int | None) -> str | None
         return None
     src = lines[line - 1].replace("\t", " ")
     col = max(1, column or 1)
+    if len(src) > 100:  # a very long line: the 100 characters around the column
+        start = max(0, min(col - 60, len(src) - 100))
+        src = ("..." if start else "") + src[start:start + 100] + ("..." if start + 100 < len(src) else "")
+        col = col - start + (3 if start else 0)
     return f"    {src}\n    {' ' * (col - 1)}^"
+
+
+#: deepest nesting of a formula (operators and parentheses); the checks and the semantics
+#: walk formulas recursively, and no task needs more than a few levels
+MAX_NESTING = 100
+#: parse-tree levels around a formula (statement, spec, predicate, comparison nodes)
+_TREE_SLACK = 10
+
+
+def decode_source(data: bytes, filename: str) -> str:
+    """``data`` as UTF-8 text; a SpecError at the line and column of the first invalid byte."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        shown = data.decode("utf-8", errors="replace")
+        raise SpecError(f"invalid UTF-8 (byte 0x{data[exc.start]:02x}); a spec file is UTF-8 text",
+                        file=filename, line=line, column=column,
+                        context=caret_context(shown, line, column)) from None
 
 
 def parse_file(path: str | Path) -> ir.Spec:
     """Read and parse a `.stl` file."""
     try:
-        text = Path(path).read_text()
+        data = Path(path).read_bytes()
     except FileNotFoundError:
         raise SpecError("no such spec file", file=str(path)) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(f"cannot read spec file ({exc})", file=str(path)) from None
-    return parse(text, filename=str(path))
+    except IsADirectoryError:
+        raise SpecError("is a folder, expected a .stl spec file", file=str(path)) from None
+    except OSError as exc:
+        raise SpecError(f"cannot read spec file ({exc.strerror})", file=str(path)) from None
+    return parse(decode_source(data, str(path)), filename=str(path))
 
 
 def parse(text: str, filename: str = "<spec>") -> ir.Spec:
@@ -65,7 +91,27 @@ def parse(text: str, filename: str = "<spec>") -> ir.Spec:
         tree = _lark().parse(text)
     except UnexpectedInput as exc:
         raise _syntax_error(exc, text, filename) from None
+    except RecursionError:  # pragma: no cover - Lark's LALR parser does not recurse
+        raise SpecError(f"nested too deeply (more than {MAX_NESTING} levels)",
+                        file=filename) from None
+    _check_nesting(tree, text, filename)
     return _Builder(text, filename).build(tree)
+
+
+def _check_nesting(tree: Tree, text: str, filename: str) -> None:
+    """Refuse a parse tree deeper than MAX_NESTING, at the first node too deep (no recursion)."""
+    stack: list[tuple[Tree, int]] = [(tree, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_NESTING + _TREE_SLACK:
+            line = getattr(node.meta, "line", None)
+            column = getattr(node.meta, "column", None)
+            raise SpecError(f"formula nested more than {MAX_NESTING} levels deep (operators and "
+                            "parentheses); simplify it (e.g. '!!f' is 'f')", file=filename,
+                            line=line, column=column,
+                            context=caret_context(text, line, column))
+        stack.extend((child, depth + 1) for child in reversed(node.children)
+                     if isinstance(child, Tree))
 
 
 def _describe_expected(expected: set[str]) -> str:

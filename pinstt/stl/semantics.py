@@ -254,8 +254,9 @@ def check_length(formula: ir.Formula, n_samples: int, dt: float) -> None:
     """Refuse a signal shorter than the formula's horizon."""
     need = ir.formula_horizon(formula)
     have = (n_samples - 1) * dt
-    if have + STEP_TOL * max(1.0, need) < need:
-        raise TrajectoryError(f"signal covers {have:g} s but the formula needs {need:g} s "
+    # the rounding tolerance stays below half a step: one sample short is always refused
+    if have + min(STEP_TOL * max(1.0, need), 0.5 * dt) < need:
+        raise TrajectoryError(f"signal covers {have:.9g} s but the formula needs {need:.9g} s "
                               f"({to_steps(need, dt) + 1} samples at dt = {dt:g} s, got {n_samples})")
 
 

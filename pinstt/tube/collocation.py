@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -98,14 +99,39 @@ def write_collocation(path: str | Path, coll: Collocation, meta: dict[str, Any])
 
 
 def read_collocation(path: str | Path) -> tuple[Collocation, dict[str, Any]]:
-    """Load ``collocation.npz`` and check its format version."""
+    """Load ``collocation.npz`` and check its format version; any damage is an ArtifactError."""
+    path = Path(path)
+    if not path.exists():
+        raise ArtifactError(f"{path}: no such collocation file; run 'pinstt sample' first")
+    if path.is_dir() or not zipfile.is_zipfile(path):
+        raise ArtifactError(f"{path}: not a pinstt collocation file (empty, truncated or not an "
+                            "NPZ archive); rerun 'pinstt sample'")
     try:
         with np.load(path, allow_pickle=False) as data:
             meta = check_meta(json.loads(str(data["meta"])), "collocation", path)
             spacing, eps, eps_time = (float(v) for v in data["scalars"])
             coll = Collocation(data["t"], spacing, data["theta"], data["lam"], eps, eps_time)
-    except FileNotFoundError:
-        raise ArtifactError(f"{path}: no such collocation file; run 'pinstt sample' first") from None
-    except (KeyError, ValueError, OSError) as exc:
-        raise ArtifactError(f"{path}: not a pinstt collocation file ({exc})") from None
+    except ArtifactError:
+        raise
+    except (KeyError, ValueError, TypeError, OSError, EOFError, zipfile.BadZipFile) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ArtifactError(f"{path}: not a pinstt collocation file ({first}); rerun "
+                            "'pinstt sample'") from None
+    _check_collocation(coll, path)
     return coll, meta
+
+
+def _check_collocation(coll: Collocation, path: Path) -> None:
+    """Shapes and values a training run relies on (finite, increasing times, one axis each)."""
+    arrays = {"t": coll.t, "lam": coll.lam, "theta": coll.theta}
+    if coll.t.ndim != 1 or coll.lam.ndim != 1 or coll.theta.ndim != 2 or coll.t.size < 2 \
+            or coll.theta.shape[0] != coll.lam.size:
+        raise ArtifactError(f"{path}: collocation arrays have the wrong shapes (t "
+                            f"{coll.t.shape}, theta {coll.theta.shape}, lam {coll.lam.shape}); "
+                            "rerun 'pinstt sample'")
+    for name, values in arrays.items():
+        if not np.issubdtype(values.dtype, np.floating) or not np.all(np.isfinite(values)):
+            raise ArtifactError(f"{path}: collocation array '{name}' is not finite floats; "
+                                "rerun 'pinstt sample'")
+    if not (np.all(np.diff(coll.t) > 0) and math.isfinite(coll.spacing) and coll.spacing > 0):
+        raise ArtifactError(f"{path}: collocation times do not increase; rerun 'pinstt sample'")
