@@ -180,10 +180,17 @@ def write_json(path: str | os.PathLike[str], obj: Any) -> None:
 def read_json(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
     """Read a JSON artifact of ``kind`` and check its embedded ``meta``."""
     try:
-        data = json.loads(Path(path).read_text())
+        data = json.loads(Path(path).read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise ArtifactError(f"{path}: no such artifact") from None
+    except IsADirectoryError:
+        raise ArtifactError(f"{path}: is a folder, expected a {kind} file") from None
+    except UnicodeDecodeError as exc:
+        raise ArtifactError(f"{path}: not a {kind} file (byte {exc.start} is not UTF-8 text)") \
+            from None
     except json.JSONDecodeError as exc:
         raise ArtifactError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+    except (OSError, RecursionError, ValueError) as exc:
+        raise ArtifactError(f"{path}: cannot read the {kind} file ({type(exc).__name__})") from None
     check_meta(data.get("meta") if isinstance(data, dict) else None, kind, path)
     return data

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -10,8 +11,10 @@ from typing import Any
 from pinstt.artifacts import make_meta
 from pinstt.commands.common import (add_case_argument, case_inputs, check_outputs, check_upstream,
                                     load_case_and_spec)
-from pinstt.errors import InfeasibleError
-from pinstt.tube.collocation import read_collocation
+from pinstt.config import CaseConfig
+from pinstt.errors import ArtifactError, InfeasibleError
+from pinstt.stl.ir import Spec
+from pinstt.tube.collocation import Collocation, read_collocation
 from pinstt.tube.store import save_tube
 from pinstt.tube.train import TrainReport, train
 
@@ -36,6 +39,17 @@ def write_training_log(path: Path, report: TrainReport, meta: dict[str, Any]) ->
             log.write("/train/tube", snap["epoch"] * 1e-3, snap)
 
 
+def check_grid(coll: Collocation, spec: Spec, case: CaseConfig, path: Path) -> None:
+    """Refuse a collocation whose time grid is not this case's (spacing, horizon)."""
+    spacing = float(case.tube["grid_spacing"])
+    points = int(round(spec.horizon / spacing)) + 1
+    if not (math.isclose(coll.spacing, spacing, rel_tol=1e-9) and coll.t.size == points
+            and math.isclose(float(coll.t[-1]), spec.horizon, rel_tol=1e-9)):
+        raise ArtifactError(f"{path}: its time grid ({coll.t.size} points of {coll.spacing:g} s up "
+                            f"to {float(coll.t[-1]):g} s) is not this case's ({points} points of "
+                            f"{spacing:g} s up to {spec.horizon:g} s); rerun 'pinstt sample'")
+
+
 def run(args: argparse.Namespace) -> int:
     case, spec = load_case_and_spec(args.case)
     check_outputs(args.output, args.log)
@@ -44,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
     coll, coll_meta = read_collocation(args.collocation)
     inputs = case_inputs(case)
     check_upstream(coll_meta, args.collocation, inputs)
+    check_grid(coll, spec, case, args.collocation)
     log_path = args.log or args.output.with_suffix(".train.mcap")
     seed = int(case.training["seed"])
     try:

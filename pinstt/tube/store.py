@@ -40,15 +40,16 @@ def _read_payload(path: str | Path) -> Any:
     if path.is_dir():
         raise ArtifactError(f"{path}: is a folder, expected a tube.pt written by 'pinstt train'")
     if size == 0:
-        raise ArtifactError(f"{path}: empty file, not a pinstt tube; rerun 'pinstt train'")
+        raise ArtifactError(f"{path}: not a loadable pinstt tube (an empty file); rerun "
+                            "'pinstt train'")
     if not zipfile.is_zipfile(path):
-        raise ArtifactError(f"{path}: not a pinstt tube (not a file written by 'pinstt train'); "
-                            "give the tube.pt of this case")
+        raise ArtifactError(f"{path}: not a loadable pinstt tube (not a file written by "
+                            "'pinstt train'); give the tube.pt of this case")
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception:  # noqa: BLE001 - torch raises many types; its advice must not be shown
-        raise ArtifactError(f"{path}: not a pinstt tube (it is truncated, or holds objects other "
-                            "than tensors and strings, which are never loaded); rerun "
+        raise ArtifactError(f"{path}: not a loadable pinstt tube (truncated, or it holds objects "
+                            "other than tensors and strings, which are never loaded); rerun "
                             "'pinstt train'") from None
 
 
