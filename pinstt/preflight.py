@@ -132,7 +132,9 @@ def _later_stage_settings(case: CaseConfig, spec: ir.Spec) -> None:
     per_axis(system.get("disturbance_bound", 0.0), n, "system.disturbance_bound", path)
     if "velocity_limit" in ctrl:
         per_axis(ctrl["velocity_limit"], n, "controller.velocity_limit", path)
-    per_axis(ctrl["p_v"], n, "controller.p_v", path)
+    for key in ("p_v", "q_v", "mu_v", "a_r_bar"):  # optional where the funnel is derived
+        if key in ctrl:
+            per_axis(ctrl[key], n, f"controller.{key}", path)
     params.vector(system, "initial_velocity", n, "system", default=0.0)
 
 
