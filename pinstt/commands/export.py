@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from pinstt.artifacts import make_meta, sha256_file
-from pinstt.commands.common import case_inputs, load_case_and_spec
+from pinstt.commands.common import case_inputs, check_outputs, load_case_and_spec
 from pinstt.errors import ArtifactError, CertificateError
 from pinstt.tube.certificate import differences, load_certificate
 from pinstt.tube.custody import (WEIGHTS_KEY, check_certificate_inputs, embed_weights,
@@ -55,6 +55,7 @@ def _case_path(args: argparse.Namespace, cert: dict) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs(args.output, args.log)
     cert = load_certificate(args.certificate)
     if cert.get("passed") is not True:
         checks = cert.get("checks") if isinstance(cert.get("checks"), list) else []
