@@ -186,9 +186,10 @@ def test_run_scenario_takes_the_case_files_sections(scenario: str) -> None:
     res = run_scenario(quadrotor_tube(), case.system, case.controller, case.scenarios[scenario],
                        t_final=4.0, dt=case.simulation["dt"], rollouts=2,
                        lipschitz=(case.tube["L_c"], case.tube["L_r"]))
-    assert res.x.shape == (401, 2, 3) and res.summary["tube"]["exits"] == 0
-    assert res.summary["funnel"]["rollouts_outside"] == 0
-    # the shipped case runs the feedforward law, whose conditions the verifier proves
+    assert res.x.shape == (401, 2, 3) and res.summary["input"]["violations"] == 0
+    # the shipped case runs the feedforward law, whose conditions the verifier proves (for its
+    # own trained tube: this analytic tube starts at 0.8 m/s, outside the narrow funnel)
+    assert not res.summary["initial"]["e_v_within_p_v"]
     assert res.summary["feasibility"]["applicable"] is False
 
 

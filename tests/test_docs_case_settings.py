@@ -103,7 +103,8 @@ def test_documented_defaults_match(name: str, key: str, value: Any) -> None:
 
 
 def test_every_certificate_check_is_explained() -> None:
-    source = (ROOT / "pinstt" / "tube" / "verify.py").read_text()
+    source = (ROOT / "pinstt" / "tube" / "verify.py").read_text() \
+        + (ROOT / "pinstt" / "control" / "tracking.py").read_text()
     names = set(re.findall(r'CheckResult\(\s*"([a-z0-9_]+)"', source))
     names |= set(re.findall(r'\(\s*"([a-z0-9_]+)",\s*(?:l_c|l_r|r_d),', source))
     assert {"speed", "radius_rate", "radius_min", "stl", "start", "falsification"} <= names

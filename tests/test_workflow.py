@@ -117,7 +117,8 @@ def test_quadrotor_builds_from_nothing(built: tuple[Path, subprocess.CompletedPr
         assert (art / "logs" / f"{rule}.benchmark.tsv").is_file(), rule
     certificate = json.loads((art / "certificate.json").read_text())
     assert certificate["passed"] is True
-    assert re.search(r"all \d+ checks passed", (art / "logs" / "verify.log").read_text())
+    log = (art / "logs" / "verify.log").read_text()
+    assert re.search(r"tube certified \(all \d+ tube checks passed\); tracking proven", log)
     assert temporary_files(workdir / "artifacts") == []
 
 

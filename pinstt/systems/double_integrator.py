@@ -21,7 +21,7 @@ from pinstt.systems.disturbance import Disturbance, disturbance_from_config
 #: ``system:`` keys read here; ``disturbance_bound`` is the scenarios' default bound (and the
 #: verifier's wbar), ``workspace`` is for other stages.
 SYSTEM_KEYS = {"model", "dim", "velocity_limit", "acceleration_limit", "initial_state",
-               "initial_velocity", "disturbance_bound", "workspace"}
+               "initial_velocity", "disturbance_bound", "workspace", "mass_ratio"}
 
 
 class DoubleIntegrator:

@@ -18,7 +18,7 @@ from pinstt.systems.disturbance import Disturbance, disturbance_from_config
 from pinstt.systems.double_integrator import DoubleIntegrator, read_limits_and_start
 
 SYSTEM_KEYS = {"model", "agents", "dim", "velocity_limit", "acceleration_limit", "initial_state",
-               "initial_velocity", "disturbance_bound", "workspace"}
+               "initial_velocity", "disturbance_bound", "workspace", "mass_ratio"}
 
 
 class MultiAgentDoubleIntegrator(DoubleIntegrator):
