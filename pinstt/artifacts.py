@@ -24,6 +24,7 @@ from pinstt.errors import ArtifactError
 #: Format version of each artifact kind. Bump one when its layout changes; stages refuse others.
 FORMAT_VERSIONS: dict[str, int] = {
     "collocation": 1,
+    "plan": 1,
     "tube": 1,
     "certificate": 1,
     "onnx": 1,

@@ -1,7 +1,8 @@
 """The `pinstt` command: one sub-command per stage; errors become messages and exit codes.
 
 Exit codes: 0 success, 1 internal error, 2 bad input (spec, config, artifact, trajectory),
-3 infeasible task, 4 certificate failed, 130 interrupted (SIGINT, Ctrl-C), 143 terminated
+3 infeasible task (for `pinstt plan`: the encoding is infeasible), 4 certificate failed,
+5 no plan found within the planner's time limit, 130 interrupted (SIGINT, Ctrl-C), 143 terminated
 (SIGTERM, e.g. a cancelled Snakemake or cluster job). An interrupted or terminated stage
 leaves no artifact and no temporary file: every write is atomic (pinstt.artifacts.atomic_path).
 """
@@ -22,6 +23,7 @@ from pinstt.errors import PinsttError
 COMMANDS = {
     "check": "check",
     "robustness": "robustness",
+    "plan": "plan",
     "sample": "sample",
     "train": "train",
     "verify": "verify",
@@ -34,6 +36,7 @@ COMMANDS = {
 _HELP = {
     "check": "parse and check .stl files; print a summary",
     "robustness": "robustness of a sampled trajectory (CSV or NPZ) against a spec",
+    "plan": "a trajectory satisfying the spec within the limits (MILP) -> plan.npz",
     "sample": "collocation points for a case -> collocation.npz",
     "train": "train the physics-informed tube network -> tube.pt",
     "verify": "prove the tube over continuous time -> certificate.json",

@@ -60,6 +60,12 @@ class InfeasibleError(PinsttError):
     exit_code = 3
 
 
+class PlanNotFoundError(PinsttError):
+    """The planner found no plan within its time limit (no proof of anything)."""
+
+    exit_code = 5
+
+
 class CertificateError(PinsttError):
     """A check of the continuous-time certificate failed; no verified tube is produced."""
 

@@ -1,0 +1,1 @@
+"""`pinstt plan`: a trajectory satisfying the spec within the declared limits (MILP, HiGHS)."""

@@ -1,0 +1,47 @@
+"""The ``plan:`` section of the case settings, validated here (config.py only admits it)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jsonschema
+
+from pinstt.config import CaseConfig
+from pinstt.errors import ConfigError
+
+_POS = {"type": "number", "exclusiveMinimum": 0}
+_INT = {"type": "integer", "minimum": 1}
+
+SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {
+        "segments": {"oneOf": [_INT, {"type": "array", "items": _INT, "minItems": 1}]},
+        "time_limit": _POS,
+        "robustness_floor": _POS,
+        "speed_limit": _POS,
+        "threads": _INT,
+        "seed": {"type": "integer", "minimum": 0},
+    },
+}
+
+#: segment counts tried in turn until one gives a plan
+DEFAULT_SEGMENTS = [2, 3, 4, 6, 8, 11, 15]
+DEFAULTS: dict[str, Any] = {"segments": DEFAULT_SEGMENTS, "time_limit": 20.0,
+                            "robustness_floor": None, "speed_limit": None, "threads": 1,
+                            "seed": 0}
+
+
+def plan_settings(case: CaseConfig, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The case's ``plan:`` settings, checked, with defaults filled in (and ``overrides``)."""
+    raw = dict(case.data.get("plan") or {})
+    raw.update({k: v for k, v in (overrides or {}).items() if v is not None})
+    errors = list(jsonschema.Draft202012Validator(SCHEMA).iter_errors(raw))
+    if errors:
+        lines = [f"{case.path}: key 'plan.{'.'.join(map(str, e.absolute_path)) or ''}': "
+                 f"{e.message}" for e in errors[:10]]
+        raise ConfigError("invalid plan settings\n" + "\n".join(lines))
+    out = {**DEFAULTS, **raw}
+    if isinstance(out["segments"], int):
+        out["segments"] = [out["segments"]]
+    return out
