@@ -74,14 +74,14 @@ SCHEMA: dict[str, Any] = _obj({
         "soft_decay": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
         "weights": _obj({k: _NONNEG for k in ("radius", "robustness", "speed", "radius_rate",
                                                "start")}),
-        "warm_start": _obj({  # pinstt/tube/warm_start.py
+        "warm_start": {"oneOf": [{"const": "plan"}, _obj({  # pinstt/tube/warm_start.py
             "epochs": {"type": "integer", "minimum": 0}, "radius": _POS, "learning_rate": _POS,
             "timescale": _POS,
             "waypoints": {"type": "array", "minItems": 1, "items": _obj({
                 "t": _NONNEG, "at": {"type": ["string", "array"]},
                 "formation": _obj({"centre": _POINT, "scale": _POS}, ("centre",)),
                 "hold": _NONNEG, "stop": {"type": "boolean"}}, ("t",))},
-        }, ("waypoints",)),
+        }, ("waypoints",))]},
     }),
     "controller": _obj({
         "psi": _obj({"kind": {"type": "string"}, "gain": _POS}),
@@ -95,6 +95,7 @@ SCHEMA: dict[str, Any] = _obj({
     }),
     "simulation": _obj({"dt": _POS, "rollouts": {"type": "integer", "minimum": 1}}),
     "scenarios": {"type": "object", "additionalProperties": {"type": "object"}},
+    "plan": {"type": "object"},  # checked by pinstt/plan/settings.py
 }, ("system", "tube"))
 
 DEFAULTS: dict[str, Any] = {

@@ -22,6 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", required=True, type=Path, help="tube.pt to write")
     parser.add_argument("--log", type=Path, help="MCAP training log (default: beside the output)")
     parser.add_argument("--seed", type=int, help="override training.seed")
+    parser.add_argument("--plan", type=Path, help="plan.npz of 'pinstt plan' (for warm_start: plan)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
 
 
@@ -43,10 +44,15 @@ def run(args: argparse.Namespace) -> int:
     coll, coll_meta = read_collocation(args.collocation)
     inputs = case_inputs(case)
     check_upstream(coll_meta, args.collocation, inputs)
+    if args.plan is not None:
+        from pinstt.plan.store import read_plan
+
+        check_upstream(read_plan(args.plan)[1], args.plan, inputs)
+        inputs = {**inputs, "plan": args.plan}
     log_path = args.log or args.output.with_suffix(".train.mcap")
     seed = int(case.training["seed"])
     try:
-        net, report = train(spec, case, coll, progress=not args.quiet)
+        net, report = train(spec, case, coll, progress=not args.quiet, plan=args.plan)
     except InfeasibleError as exc:
         report = getattr(exc, "report", None)
         if report is not None:

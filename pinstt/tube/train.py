@@ -239,7 +239,7 @@ def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, coll: Collocation) ->
 
 
 def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool = True,
-          stream: Any = sys.stderr) -> tuple[TubeNet, TrainReport]:
+          stream: Any = sys.stderr, plan: Any = None) -> tuple[TubeNet, TrainReport]:
     """Train a tube for ``spec``; raise InfeasibleError when the loss stalls above zero."""
     settings = case.training
     refuse_if_unreachable(spec, case, coll)
@@ -248,10 +248,10 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
     net = build_network(spec, case).to(dtype)
     t0 = time.perf_counter()  # the warm start counts as training time
-    if settings.get("warm_start"):  # fit the centre to the case's waypoint path first
+    if settings.get("warm_start"):  # fit the centre to the waypoint path or the plan first
         from pinstt.tube.warm_start import warm_start
 
-        warm_start(net, spec, case, coll, stream=stream if progress else None)
+        warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan)
     objective = TubeObjective(spec, case, coll, dtype)
     lip = objective.lipschitz
     weights = settings["weights"]

@@ -21,6 +21,9 @@ training:
                                           # its centroid, scaled, moved to centre
 ```
 
+or ``warm_start: plan``: the path found by ``pinstt plan`` (plan.npz, passed to ``pinstt train
+--plan``), with the radius set from the plan's robustness margin (:func:`plan_radius`);
+
 and the network is first fitted (least squares on a grid at least as fine as the collocation
 grid) to the C1 cubic Hermite path through them — zero velocity at the first and last
 waypoint, at a held one and at one marked ``stop: true``, Catmull-Rom tangents elsewhere —
@@ -217,26 +220,55 @@ def spread_first_layer(net: TubeNet, timescale: float, seed: int) -> None:
         layer.bias.copy_((-w * centres).to(layer.bias.dtype))
 
 
+def plan_path(plan_file: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Centre, velocity ``(N, dim)`` at times ``t`` of the plan in ``plan.npz`` (linear
+    interpolation of its samples), and the plan's robustness margin."""
+    from pinstt.plan.store import read_plan
+
+    stored, _ = read_plan(plan_file)
+    pos = np.stack([np.interp(t, stored.t, stored.x[:, d]) for d in range(stored.x.shape[1])], 1)
+    vel = np.stack([np.interp(t, stored.t, stored.v[:, d]) for d in range(stored.v.shape[1])], 1)
+    return pos, vel, stored.robustness
+
+
+def plan_radius(margin: float, tube: dict[str, Any]) -> float:
+    """Radius of a warm start from a plan of robustness ``margin``: half the margin (the tube
+    then keeps the other half), at least 1.2 r_min, at most r_max."""
+    radius = max(0.5 * margin, 1.2 * float(tube["r_min"]))
+    if tube.get("r_max") is not None:
+        radius = min(radius, 0.9 * float(tube["r_max"]))
+    return radius
+
+
 def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation, *,
-               stream: Any = None) -> WarmStartReport:
-    """Fit ``net`` (in place) to the case's ``training.warm_start`` path; return the residuals."""
+               stream: Any = None, plan: Any = None) -> WarmStartReport:
+    """Fit ``net`` (in place) to the case's ``training.warm_start`` path (its waypoints, or the
+    planner's plan.npz ``plan`` when the setting is ``plan``); return the residuals."""
     from pinstt.tube.train import initial_state
 
     start = time.perf_counter()
     settings = case.training["warm_start"]
-    if not isinstance(settings, dict):
-        raise ConfigError(f"{case.path}: key 'training.warm_start' needs waypoints (see "
-                          "pinstt/tube/warm_start.py)")
     x0 = initial_state(spec, case)
-    waypoints = parse_waypoints(spec, case, x0)
+    # a finer grid than the collocation one, so fast moves between grid points are fitted too
+    t_np = np.linspace(0.0, spec.horizon, max(len(coll.t), 4 * int(spec.horizon) + 1))
+    if settings == "plan":
+        if plan is None:
+            raise ConfigError(f"{case.path}: key 'training.warm_start' is 'plan' but no plan was "
+                              "given: run 'pinstt plan' and pass its plan.npz (pinstt train --plan)")
+        target, vel, margin = plan_path(plan, t_np)
+        waypoints: list[Waypoint] = []
+        settings = {"radius": plan_radius(margin, case.tube)}
+    elif isinstance(settings, dict):
+        waypoints = parse_waypoints(spec, case, x0)
+        target, vel = hermite_path(waypoints, t_np)
+    else:
+        raise ConfigError(f"{case.path}: key 'training.warm_start' needs waypoints or 'plan' (see "
+                          "pinstt/tube/warm_start.py)")
     if settings.get("timescale"):
         spread_first_layer(net, float(settings["timescale"]), int(case.training["seed"]))
     epochs = int(settings.get("epochs", DEFAULT_EPOCHS))
     radius = float(settings.get("radius", 1.5 * float(case.tube["r_min"])))
     lr = float(settings.get("learning_rate", case.training["learning_rate"]))
-    # a finer grid than the collocation one, so fast moves between grid points are fitted too
-    t_np = np.linspace(0.0, spec.horizon, max(len(coll.t), 4 * int(spec.horizon) + 1))
-    target, vel = hermite_path(waypoints, t_np)
     path_speed = float(np.max(np.linalg.norm(vel, axis=-1)))
     dtype = net.c_scale.dtype
     t = torch.as_tensor(t_np, dtype=dtype)

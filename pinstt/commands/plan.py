@@ -1,0 +1,79 @@
+"""`pinstt plan`: a trajectory satisfying the case's spec within its limits -> plan.npz."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from pinstt.artifacts import make_meta
+from pinstt.commands.common import add_case_argument, case_inputs, load_case_and_spec
+from pinstt.errors import PinsttError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_case_argument(parser)
+    parser.add_argument("-o", "--output", required=True, type=Path, help="plan.npz to write")
+    parser.add_argument("--log", type=Path, help="MCAP log of this run (default: beside the output)")
+    parser.add_argument("--time-limit", type=float, help="override plan.time_limit (s)")
+    parser.add_argument("--segments", type=int, nargs="+", help="override plan.segments")
+    parser.add_argument("--floor", type=float, help="override plan.robustness_floor")
+    parser.add_argument("--quiet", action="store_true", help="no line per solve")
+
+
+def _attempts(attempts: list[Any]) -> list[dict[str, Any]]:
+    return [{"segments": a.segments, "floor": a.floor, "status": a.status,
+             "seconds": round(a.seconds, 4), "robustness": a.robustness, **a.size}
+            for a in attempts]
+
+
+def write_plan_log(path: Path, meta: dict[str, Any], attempts: list[Any], result: Any = None) -> None:
+    """Every solve on /plan/attempt; the plan's path (time, position, velocity) on /plan/path."""
+    from pinstt.sim.mcap_log import McapLog
+
+    with McapLog(path, metadata=meta) as log:
+        for i, row in enumerate(_attempts(attempts)):
+            log.write("/plan/attempt", float(i), row)
+        if result is not None:
+            stride = max(1, len(result.t) // 2000)
+            for k in range(0, len(result.t), stride):
+                log.write("/plan/path", float(result.t[k]),
+                          {"t": float(result.t[k]), "x": result.x[k].tolist(),
+                           "v": result.v[k].tolist()})
+
+
+def run(args: argparse.Namespace) -> int:
+    from pinstt.plan.search import plan
+    from pinstt.plan.store import write_plan
+
+    case, spec = load_case_and_spec(args.case)
+    overrides = {"time_limit": args.time_limit, "segments": args.segments,
+                 "robustness_floor": args.floor}
+    log_path = args.log or args.output.with_suffix(".mcap")
+    inputs = case_inputs(case)
+    say = None if args.quiet else (lambda line: print(f"  {line}", file=sys.stderr))
+    try:
+        result = plan(spec, case, overrides=overrides, progress=say)
+    except PinsttError as exc:
+        attempts = getattr(exc, "attempts", None)
+        if attempts is not None:
+            write_plan_log(log_path, make_meta("log", inputs, stage="plan", outcome="no plan"),
+                           attempts)
+        raise
+    meta = make_meta("plan", inputs, seed=None, segments=result.segments,
+                     robustness=result.robustness, robustness_floor=result.floor,
+                     check_dt=result.dt, solve_seconds=round(result.seconds, 4),
+                     velocity_limit=result.vmax.tolist(), acceleration_limit=result.amax.tolist(),
+                     peak_velocity=result.peak_velocity.tolist(),
+                     peak_acceleration=result.peak_acceleration.tolist(),
+                     timing="rest to rest on every segment, trapezoidal speed profile",
+                     attempts=_attempts(result.attempts))
+    write_plan(args.output, result, meta)
+    write_plan_log(log_path, make_meta("log", {"plan": args.output}, stage="plan",
+                                       outcome="planned"), result.attempts, result)
+    print(f"{args.output}: {result.segments} segments in {result.seconds:.2f} s; robustness of "
+          f"the sampled plan {result.robustness:+.4f} (floor {result.floor:.4g}, dt {result.dt:g} s);"
+          f" peak |v| {result.peak_velocity.max():.3g} m/s (limit {result.vmax.max():.3g}), "
+          f"peak |a| {result.peak_acceleration.max():.3g} m/s^2 (limit {result.amax.max():.3g})")
+    return 0
