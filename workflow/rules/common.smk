@@ -28,6 +28,22 @@ def spec_file(wildcards):
     return str(Path("specs") / name)
 
 
+def uses_plan(case):
+    """Whether the case's training warm-starts from the planner (training.warm_start: plan)."""
+    training = case_settings(case).get("training")
+    return isinstance(training, dict) and training.get("warm_start") == "plan"
+
+
+def plan_input(wildcards):
+    """train's extra input: the case's plan.npz when its warm start is the plan, else none."""
+    return {"plan": f"artifacts/{wildcards.case}/plan.npz"} if uses_plan(wildcards.case) else {}
+
+
+def plan_argument(wildcards, input):
+    """``--plan <plan.npz>`` for pinstt train when the case uses the plan."""
+    return f"--plan {input.plan}" if "plan" in input.keys() else ""
+
+
 def scenarios(case):
     """Scenario names of a case (nominal when the file names none)."""
     listed = case_settings(case).get("scenarios")

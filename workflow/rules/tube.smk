@@ -1,4 +1,4 @@
-# Offline stages: sample, train, verify, export. Each output carries its provenance; the
+# Offline stages: plan (when the case warm-starts from it), sample, train, verify, export. Each output carries its provenance; the
 # format versions are params, so a new artifact format reruns the rules that write it.
 # Every stage's MCAP log is declared under log:, not output:, so that Snakemake keeps it when
 # the stage fails (outputs of a failed job are deleted) and the run can still be reviewed.
@@ -26,8 +26,31 @@ rule sample:
         "2>&1 | tee {log.text}"
 
 
+rule plan:
+    input:
+        spec=spec_file,
+        settings="specs/{case}.yaml",
+    output:
+        plan="artifacts/{case}/plan.npz",
+    params:
+        format=FORMAT_VERSIONS["plan"],
+    log:
+        text="artifacts/{case}/logs/plan.log",
+        mcap="artifacts/{case}/logs/plan.mcap",
+    benchmark:
+        "artifacts/{case}/logs/plan.benchmark.tsv"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=10,
+    shell:
+        "pinstt plan --case {input.settings} -o {output.plan} --log {log.mcap} "
+        "2>&1 | tee {log.text}"
+
+
 rule train:
     input:
+        unpack(plan_input),
         spec=spec_file,
         settings="specs/{case}.yaml",
         collocation="artifacts/{case}/collocation.npz",
@@ -36,6 +59,7 @@ rule train:
     params:
         format=FORMAT_VERSIONS["tube"],
         extra=config.get("train_args", ""),
+        plan=plan_argument,
     log:
         # the MCAP training log is a log, not an output: Snakemake keeps it when training
         # fails (e.g. an infeasible task), so the run can be reviewed in Foxglove
@@ -49,7 +73,7 @@ rule train:
         runtime=60,
     shell:
         "pinstt train --case {input.settings} --collocation {input.collocation} "
-        "-o {output.tube} --log {log.mcap} {params.extra} 2>&1 | tee {log.text}"
+        "-o {output.tube} --log {log.mcap} {params.plan} {params.extra} 2>&1 | tee {log.text}"
 
 
 rule verify:
