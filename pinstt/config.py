@@ -74,14 +74,16 @@ SCHEMA: dict[str, Any] = _obj({
         "soft_decay": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
         "weights": _obj({k: _NONNEG for k in ("radius", "robustness", "speed", "radius_rate",
                                                "start")}),
-        "warm_start": {"oneOf": [{"const": "plan"}, _obj({  # pinstt/tube/warm_start.py
+        # the string 'plan' (the planner's path) or timed waypoints; if/else, not oneOf, so that
+        # an error in the waypoints is reported as such
+        "warm_start": {"if": {"type": "string"}, "then": {"const": "plan"}, "else": _obj({
             "epochs": {"type": "integer", "minimum": 0}, "radius": _POS, "learning_rate": _POS,
             "timescale": _POS,
             "waypoints": {"type": "array", "minItems": 1, "items": _obj({
                 "t": _NONNEG, "at": {"type": ["string", "array"]},
                 "formation": _obj({"centre": _POINT, "scale": _POS}, ("centre",)),
                 "hold": _NONNEG, "stop": {"type": "boolean"}}, ("t",))},
-        }, ("waypoints",))]},
+        }, ("waypoints",))},  # pinstt/tube/warm_start.py
     }),
     "controller": _obj({
         "psi": _obj({"kind": {"type": "string"}, "gain": _POS}),
