@@ -1,0 +1,219 @@
+"""The planner (pinstt/plan): encoding on small tasks, soundness of what it returns, refusals,
+the CLI and plan.npz. Every plan returned must have positive pinstt robustness when sampled,
+and respect the limits it claims."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pinstt.cli import main
+from pinstt.commands.common import load_case_and_spec
+from pinstt.errors import ConfigError, InfeasibleError, PlanNotFoundError, SpecError
+from pinstt.plan import geometry, timing
+from pinstt.plan.milp import Solution
+from pinstt.plan.search import plan
+from pinstt.plan.store import read_plan
+from pinstt.stl import ir
+from pinstt.stl.semantics import predicate_values, robustness
+
+SETTINGS = """\
+system:
+  model: double_integrator
+  velocity_limit: 1.0
+  acceleration_limit: 2.0
+  initial_state: {x0}
+tube: {{L_c: 1.0, L_r: 0.1}}
+plan: {{time_limit: 10}}
+"""
+
+REACH_AVOID = """signal x, y
+horizon 20
+region Goal = corners([4, -0.5], [5, 0.5])
+region Wall = corners([2, -2], [2.5, 2])
+spec F[0,18] G[0,2] Goal & G[0,20] !Wall
+"""
+
+EITHER_OR = """signal x, y
+horizon 20
+region A = corners([0, 3], [1, 4])
+region B = corners([3, -4], [4, -3])
+region Goal = corners([5, -0.5], [6, 0.5])
+region O = corners([2, -1], [3, 1])
+spec (F[0,12] G[0,1] A | F[0,12] G[0,1] B) & F[0,20] Goal & G[0,20] !O
+"""
+
+SEQUENCE = """signal x, y
+horizon 20
+region A = corners([2, 0], [3, 1])
+region B = corners([2, 3], [3, 4])
+region C = corners([-1, 3], [0, 4])
+spec F[0,6] A & F[6,12] B & F[12,18] C
+"""
+
+UNTIL = """signal x, y
+horizon 20
+region Key  = corners([-3, 2], [-2, 3])
+region Door = corners([1.5, -1], [2, 1])
+region Goal = corners([3, -0.5], [4, 0.5])
+spec (!Door) U[0,19] Key & F[0,19] G[0,1] Goal
+"""
+
+
+def make_case(tmp_path: Path, spec: str, x0: str = "[0, 0]", extra: str = "") -> tuple:
+    (tmp_path / "task.stl").write_text(spec)
+    (tmp_path / "task.yaml").write_text(SETTINGS.format(x0=x0) + extra)
+    return load_case_and_spec(tmp_path / "task.yaml")
+
+
+def limits_hold(result) -> None:  # noqa: ANN001
+    """Finite differences of the sampled plan stay within the limits it claims."""
+    dt = result.dt
+    vel = np.diff(result.x, axis=0) / dt
+    acc = np.diff(result.v, axis=0) / dt
+    assert np.all(np.abs(vel) <= result.vmax + 1e-6)
+    assert np.all(np.abs(acc) <= result.amax * (1 + 1e-6) + 1e-9)
+    assert np.all(result.peak_velocity <= result.vmax * (1 + 1e-6))
+    assert np.all(result.peak_acceleration <= result.amax * (1 + 1e-6))
+
+
+@pytest.mark.parametrize("text", [REACH_AVOID, EITHER_OR, SEQUENCE, UNTIL],
+                         ids=["reach-avoid", "either-or", "sequence", "until"])
+def test_small_tasks_get_a_satisfying_plan(tmp_path: Path, text: str) -> None:
+    case, spec = make_case(tmp_path, text)
+    result = plan(spec, case)
+    assert result.robustness > 0
+    # independent of the planner's own check: robustness at half the check step
+    fine = np.arange(int(round(spec.horizon / (result.dt / 2))) + 1) * result.dt / 2
+    x, _, _ = timing.sample(result.knot_times, result.knots, result.kappa, fine)
+    assert float(robustness(spec, x, result.dt / 2)) >= 0.9 * result.floor
+    assert np.allclose(result.x[0], [0, 0]) and np.allclose(result.v[0], 0)
+    limits_hold(result)
+    assert result.seconds < 5
+
+
+def test_the_wall_is_avoided_not_crossed(tmp_path: Path) -> None:
+    case, spec = make_case(tmp_path, REACH_AVOID)
+    result = plan(spec, case)
+    wall = [p for p in ir.predicates(spec.formula) if getattr(p, "name", "") == "Wall"][0]
+    inside = predicate_values(__import__("pinstt.stl.backend", fromlist=["NUMPY"]).NUMPY, wall,
+                              spec.layout, result.x)
+    assert np.max(inside) <= -result.floor + 1e-6   # the straight line would cross it
+    assert np.max(np.abs(result.x[:, 1])) > 2.0       # it goes around the wall's end
+
+
+def test_until_visits_the_key_before_the_door(tmp_path: Path) -> None:
+    case, spec = make_case(tmp_path, UNTIL)
+    result = plan(spec, case)
+    key = np.all((result.x >= [-3, 2]) & (result.x <= [-2, 3]), axis=1)
+    door = np.all((result.x >= [1.5, -1]) & (result.x <= [2, 1]), axis=1)
+    assert key.any()
+    assert not door.any() or np.argmax(key) < np.argmax(door)
+
+
+def test_ball_polytopes_are_sound() -> None:
+    rng = np.random.default_rng(0)
+    for dim in (2, 3):
+        dirs, gamma = geometry.norm_directions(dim)
+        u = rng.normal(size=(20000, dim))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        assert np.all(np.max(u @ dirs.T, axis=1) >= gamma - 1e-9)
+    layout = ir.SignalLayout(("x", "y", "z"))
+    atoms = geometry.Atoms(layout)
+    ball = ir.InRegion("B", ir.Ball((1.0, 0.0, 0.0), 0.5))
+    pts = rng.uniform(-1, 2, size=(20000, 3))
+    from pinstt.stl.backend import NUMPY
+
+    h = predicate_values(NUMPY, ball, layout, pts)
+    for positive in (True, False):
+        cnf = atoms.predicate(ball, positive, 0.1)
+        ok = np.all([np.any([np.all(pts @ p.A.T <= p.b, axis=1) for p in clause], axis=0)
+                     for clause in cnf], axis=0)
+        assert ok.any()
+        assert np.all(h[ok] >= 0.1 - 1e-9) if positive else np.all(h[ok] <= -0.1 + 1e-9)
+
+
+def test_trapezoid_meets_the_limits_it_is_built_for() -> None:
+    times, points = np.array([0.0, 3.0, 3.5]), np.array([[0.0], [2.0], [2.1]])
+    vmax, amax = 1.0, 2.0
+    kappa = vmax / amax
+    t = np.linspace(0, 3.5, 35001)
+    x, v, a = timing.sample(times, points, kappa, t)
+    assert x[0, 0] == 0 and abs(x[30000, 0] - 2.0) < 1e-9 and abs(x[-1, 0] - 2.1) < 1e-9
+    assert np.max(np.abs(v)) <= vmax + 1e-9 and np.max(np.abs(a)) <= amax + 1e-9
+    assert abs(v[30000, 0]) < 1e-9
+
+
+def test_negated_until_is_refused_by_name(tmp_path: Path) -> None:
+    case, spec = make_case(tmp_path, "signal x, y\nhorizon 10\nregion A = ball([1, 0], 0.5)\n"
+                                     "region B = ball([3, 0], 0.5)\nspec !(A U[0,10] B)\n")
+    with pytest.raises(SpecError, match="negated until"):
+        plan(spec, case)
+
+
+def test_missing_acceleration_limit_is_refused(tmp_path: Path) -> None:
+    (tmp_path / "task.stl").write_text(SEQUENCE)
+    (tmp_path / "task.yaml").write_text("system: {model: double_integrator, velocity_limit: 1, "
+                                        "initial_state: [0, 0]}\ntube: {L_c: 1, L_r: 0.1}\n")
+    case, spec = load_case_and_spec(tmp_path / "task.yaml")
+    with pytest.raises(ConfigError, match="acceleration_limit"):
+        plan(spec, case)
+
+
+def test_bad_plan_settings_name_the_key(tmp_path: Path) -> None:
+    case, spec = make_case(tmp_path, SEQUENCE)
+    case.data["plan"] = {"segmnts": 3}
+    with pytest.raises(ConfigError, match="plan"):
+        plan(spec, case)
+
+
+def test_unreachable_goal_is_infeasibility_of_the_encoding(tmp_path: Path) -> None:
+    case, spec = make_case(tmp_path, "signal x, y\nhorizon 4\nregion Far = ball([30, 0], 0.5)\n"
+                                     "spec F[0,4] Far\n")
+    with pytest.raises(InfeasibleError, match="not that the task itself is infeasible") as err:
+        plan(spec, case)
+    assert err.value.exit_code == 3 and "segments" in str(err.value)
+
+
+def test_a_solver_time_out_is_no_plan_found(tmp_path: Path, monkeypatch) -> None:  # noqa: ANN001
+    case, spec = make_case(tmp_path, SEQUENCE)
+    monkeypatch.setattr("pinstt.plan.milp.Model.solve",
+                        lambda self, *a, **k: Solution("unknown", None, 0.1, "Time limit reached"))
+    with pytest.raises(PlanNotFoundError, match="no plan found within 10 s") as err:
+        plan(spec, case)
+    assert err.value.exit_code == 5
+
+
+def test_cli_writes_plan_npz_and_log(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    make_case(tmp_path, REACH_AVOID)
+    out = tmp_path / "a" / "plan.npz"
+    assert main(["plan", "--case", str(tmp_path / "task.yaml"), "-o", str(out), "--quiet"]) == 0
+    stored, meta = read_plan(out)
+    assert meta["kind"] == "plan" and meta["inputs"]["spec"]["sha256"]
+    assert stored.robustness > 0 and meta["robustness"] == stored.robustness
+    assert out.with_suffix(".mcap").exists()
+    assert "robustness of the sampled plan +" in capsys.readouterr().out
+    bad = tmp_path / "far"
+    bad.mkdir()
+    make_case(bad, "signal x, y\nhorizon 4\nregion Far = ball([30, 0], 0.5)\nspec F[0,4] Far\n")
+    assert main(["plan", "--case", str(bad / "task.yaml"), "-o", str(bad / "plan.npz"),
+                 "--quiet"]) == 3
+    assert not (bad / "plan.npz").exists()
+    json.dumps(meta)
+
+
+def test_warm_start_plan_needs_the_plan(tmp_path: Path) -> None:
+    from pinstt.tube.collocation import make_collocation
+    from pinstt.tube.train import build_network
+    from pinstt.tube.warm_start import plan_radius, warm_start
+
+    case, spec = make_case(tmp_path, SEQUENCE, extra="training: {warm_start: plan}\n")
+    coll = make_collocation(spec, case.tube, str(case.path))
+    with pytest.raises(ConfigError, match="pinstt train --plan"):
+        warm_start(build_network(spec, case), spec, case, coll)
+    assert plan_radius(0.2, {"r_min": 0.05}) == pytest.approx(0.1)
+    assert plan_radius(0.02, {"r_min": 0.05}) == pytest.approx(0.06)
+    assert plan_radius(0.2, {"r_min": 0.05, "r_max": 0.08}) == pytest.approx(0.072)
