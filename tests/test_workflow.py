@@ -262,3 +262,17 @@ def test_the_spec_a_case_names_is_the_rules_input(tmp_path: Path) -> None:
     run = snakemake(workdir, "-n", "artifacts/variant/collocation.npz")
     assert run.returncode == 0, run.stdout[-3000:]
     assert "input: specs/shared.stl, specs/variant.yaml" in run.stdout
+
+
+def test_a_case_warm_started_from_the_plan_plans_first(tmp_path: Path) -> None:
+    """``training.warm_start: plan``: train takes plan.npz (built by rule plan) and --plan."""
+    workdir = fresh_copy(tmp_path / "checkout")
+    specs = workdir / "specs"
+    (specs / "planned.yaml").write_text((specs / "stlfrag-2.yaml").read_text()
+                                        + "training:\n  warm_start: plan\n")
+    run = snakemake(workdir, "-n", "-p", "artifacts/planned/tube.pt")
+    assert run.returncode == 0, run.stdout[-3000:]
+    assert job_counts(run.stdout) == {"plan": 1, "sample": 1, "train": 1}
+    assert "--plan artifacts/planned/plan.npz" in run.stdout
+    plain = snakemake(workdir, "-n", "artifacts/stlfrag-2/tube.pt")
+    assert "plan" not in job_counts(plain.stdout)
