@@ -81,14 +81,16 @@ SCHEMA: dict[str, Any] = _obj({
         "soft_decay": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
         "weights": _obj({k: _NONNEG for k in ("radius", "robustness", "speed", "radius_rate",
                                                "start", "start_velocity")}),
-        "warm_start": _obj({  # pinstt/tube/warm_start.py
+        # the string 'plan' (the planner's path) or timed waypoints; if/else, not oneOf, so that
+        # an error in the waypoints is reported as such
+        "warm_start": {"if": {"type": "string"}, "then": {"const": "plan"}, "else": _obj({
             "epochs": _count(0, 10**6), "radius": _POS, "learning_rate": _POS,
             "timescale": _POS,
             "waypoints": {"type": "array", "minItems": 1, "items": _obj({
                 "t": _NONNEG, "at": {"type": ["string", "array"]},
                 "formation": _obj({"centre": _POINT, "scale": _POS}, ("centre",)),
                 "hold": _NONNEG, "stop": {"type": "boolean"}}, ("t",))},
-        }, ("waypoints",)),
+        }, ("waypoints",))},  # pinstt/tube/warm_start.py
     }),
     "controller": _obj({
         "psi": _obj({"kind": {"type": "string"}, "gain": _POS}),
@@ -104,6 +106,7 @@ SCHEMA: dict[str, Any] = _obj({
     }),
     "simulation": _obj({"dt": _POS, "rollouts": _count(1, 10**5)}),
     "scenarios": {"type": "object", "additionalProperties": {"type": "object"}},
+    "plan": {"type": "object"},  # checked by pinstt/plan/settings.py
 }, ("system", "tube"))
 
 DEFAULTS: dict[str, Any] = {

@@ -66,6 +66,12 @@ class InfeasibleError(PinsttError):
     exit_code = 3
 
 
+class PlanNotFoundError(PinsttError):
+    """The planner found no plan within its time limit (no proof of anything)."""
+
+    exit_code = 6
+
+
 class CertificateError(PinsttError):
     """A check of the continuous-time certificate failed; no verified tube is produced."""
 
