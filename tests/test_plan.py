@@ -158,9 +158,8 @@ def test_missing_acceleration_limit_is_refused(tmp_path: Path) -> None:
     (tmp_path / "task.stl").write_text(SEQUENCE)
     (tmp_path / "task.yaml").write_text("system: {model: double_integrator, velocity_limit: 1, "
                                         "initial_state: [0, 0]}\ntube: {L_c: 1, L_r: 0.1}\n")
-    case, spec = load_case_and_spec(tmp_path / "task.yaml")
-    with pytest.raises(ConfigError, match="acceleration_limit"):
-        plan(spec, case)
+    with pytest.raises(ConfigError, match="acceleration_limit"):  # refused on load (preflight)
+        load_case_and_spec(tmp_path / "task.yaml")
 
 
 def test_bad_plan_settings_name_the_key(tmp_path: Path) -> None:
