@@ -1,6 +1,6 @@
 """Tracking proof vs Monte Carlo, per case and Stage I law (issue: the closed-loop guarantee).
 
-For every case with a trained tube (``artifacts/<case>/tube.pt``; build them with snakemake
+For every case with a trained tube (``artifacts/<case>/tube.npz``; build them with snakemake
 first) and each law (the feedforward law pinstt proves, and the paper's), prints: the tracking
 verdict, the proven sup |dv_r/dt| (abar_r), the feas1 / feas2 / sampled-data margins, and over
 ``--rollouts`` Monte Carlo rollouts at the declared disturbance bound (random, smooth) and the
@@ -72,7 +72,7 @@ def main() -> int:
     print(head)
     print("-" * len(head))
     for name in args.cases.split(","):
-        tube_path = args.artifacts / name / "tube.pt"
+        tube_path = args.artifacts / name / "tube.npz"
         if not tube_path.exists():
             print(f"{name:<11} (no {tube_path}; run snakemake first)")
             continue

@@ -26,7 +26,7 @@ from pinstt.errors import ArtifactError, OutputError
 FORMAT_VERSIONS: dict[str, int] = {
     "collocation": 1,
     "plan": 1,
-    "tube": 1,
+    "tube": 2,  # 1 was a torch file (tube.pt); 2 is tube.npz, read without torch
     "certificate": 1,
     "onnx": 1,
     "simulation": 1,

@@ -40,7 +40,7 @@ _HELP = {
     "robustness": "robustness of a sampled trajectory (CSV or NPZ) against a spec",
     "plan": "a trajectory satisfying the spec within the limits (MILP) -> plan.npz",
     "sample": "collocation points for a case -> collocation.npz",
-    "train": "train the physics-informed tube network -> tube.pt",
+    "train": "train the physics-informed tube network -> tube.npz",
     "verify": "prove the tube over continuous time -> certificate.json",
     "export": "write verified.onnx for a certified tube",
     "simulate": "closed loop through verified.onnx -> sim/<scenario>.mcap + .json",

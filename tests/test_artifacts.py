@@ -128,14 +128,14 @@ def test_check_meta_accepts_current_format(kind: str) -> None:
 
 @pytest.mark.parametrize("meta", [None, [], "tube", {}, {"kind": "tube"}])
 def test_check_meta_refuses_non_artifacts(meta: object) -> None:
-    with pytest.raises(ArtifactError, match=r"^x/tube\.pt: not a pinstt artifact .*tube"):
-        check_meta(meta, "tube", "x/tube.pt")
+    with pytest.raises(ArtifactError, match=r"^x/tube\.npz: not a pinstt artifact .*tube"):
+        check_meta(meta, "tube", "x/tube.npz")
 
 
 def test_check_meta_refuses_wrong_kind() -> None:
     meta = make_meta("certificate", {})
     with pytest.raises(ArtifactError, match="is a 'certificate' artifact, expected 'tube'"):
-        check_meta(meta, "tube", "x/tube.pt")
+        check_meta(meta, "tube", "x/tube.npz")
 
 
 @pytest.mark.parametrize("kind", sorted(FORMAT_VERSIONS))
@@ -177,7 +177,7 @@ def test_atomic_path_leaves_nothing_on_exception(tmp_path: Path, error: BaseExce
 
 
 def test_atomic_path_keeps_the_old_artifact_on_exception(tmp_path: Path) -> None:
-    target = tmp_path / "tube.pt"
+    target = tmp_path / "tube.npz"
     target.write_bytes(b"old, complete")
     with pytest.raises(RuntimeError):
         with atomic_path(target) as tmp:

@@ -54,7 +54,7 @@ def stage_argv(stage: str, case: Path, out: Path) -> list[object]:
     return {
         "sample": ["sample", "--case", case, "-o", out / "collocation.npz"],
         "train": ["train", "--case", case, "--collocation", ART / "empty.npz", "-o",
-                  out / "tube.pt", "--quiet"],
+                  out / "tube.npz", "--quiet"],
         "verify": ["verify", "--case", case, "--tube", ART / "empty.pt", "-o",
                    out / "certificate.json"],
         "simulate": ["simulate", "--case", case, "--tube", ART / "garbage.onnx", "-o",
@@ -86,7 +86,7 @@ def test_corpus_covers_the_issue() -> None:
 def test_train_refuses_damaged_collocation(name: str, tmp_path: Path,
                                            capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
-    refused(["train", "--case", CASE, "--collocation", ART / name, "-o", out / "tube.pt",
+    refused(["train", "--case", CASE, "--collocation", ART / name, "-o", out / "tube.npz",
              "--quiet"], capsys, ART / name, out)
 
 
@@ -199,7 +199,7 @@ def test_unwritable_output_folder_is_reported_plainly(number: int, reason: str, 
     monkeypatch.setattr(pinstt.artifacts.tempfile, "mkstemp", refuse)
     out = tmp_path / "out"
     code = main(["train", "--case", str(CASE), "--collocation", str(ART / "empty.npz"), "-o",
-                 str(out / "tube.pt"), "--quiet"])
+                 str(out / "tube.npz"), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and reason in err and "Traceback" not in err
     assert str(ART / "empty.npz") not in err  # refused before any input is read
@@ -226,4 +226,4 @@ def test_a_tube_of_another_case_is_reported_as_such() -> None:
     meta = make_meta("tube", {"spec": ROOT / "specs" / "omnibot.stl",
                               "case": ROOT / "specs" / "omnibot.yaml"})
     with pytest.raises(ArtifactError, match="another case, 'omnibot'"):
-        check_upstream(meta, Path("tube.pt"), {"spec": SPEC, "case": CASE})
+        check_upstream(meta, Path("tube.npz"), {"spec": SPEC, "case": CASE})

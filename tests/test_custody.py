@@ -28,17 +28,17 @@ CASE = "stlfrag-2"  # 2-D, fast to train
 
 @pytest.fixture(scope="module")
 def pipeline(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """spec, settings, tube.pt, cert.json and verified.onnx of one case, made once."""
+    """spec, settings, tube.npz, cert.json and verified.onnx of one case, made once."""
     out = tmp_path_factory.mktemp("custody")
     for ext in ("stl", "yaml"):
         shutil.copy(ROOT / "specs" / f"{CASE}.{ext}", out / f"{CASE}.{ext}")
     yml = out / f"{CASE}.yaml"
     assert main(["sample", "--case", str(yml), "-o", str(out / "c.npz")]) == 0
     assert main(["train", "--case", str(yml), "--collocation", str(out / "c.npz"),
-                 "-o", str(out / "tube.pt"), "--quiet"]) == 0
-    assert main(["verify", "--case", str(yml), "--tube", str(out / "tube.pt"),
+                 "-o", str(out / "tube.npz"), "--quiet"]) == 0
+    assert main(["verify", "--case", str(yml), "--tube", str(out / "tube.npz"),
                  "-o", str(out / "cert.json")]) == 0
-    assert main(["export", "--case", str(yml), "--tube", str(out / "tube.pt"), "--certificate",
+    assert main(["export", "--case", str(yml), "--tube", str(out / "tube.npz"), "--certificate",
                  str(out / "cert.json"), "-o", str(out / "verified.onnx")]) == 0
     return out
 
@@ -52,7 +52,7 @@ def _copy(pipeline: Path, tmp_path: Path) -> Path:
 
 
 def _export(d: Path, cert: Path, capsys: pytest.CaptureFixture[str], out: str = "x.onnx") -> tuple[int, str]:
-    code = main(["export", "--case", str(d / f"{CASE}.yaml"), "--tube", str(d / "tube.pt"),
+    code = main(["export", "--case", str(d / f"{CASE}.yaml"), "--tube", str(d / "tube.npz"),
                  "--certificate", str(cert), "-o", str(d / out)])
     err = capsys.readouterr().err
     assert "Traceback" not in err
@@ -95,7 +95,7 @@ def test_garbage_certificates(pipeline, tmp_path, capsys) -> None:
     d = _copy(pipeline, tmp_path)
     rnd = d / "random.json"
     rnd.write_bytes(np.random.default_rng(0).bytes(500))
-    for bad in (rnd, d / "c.npz", d / "missing.json", d / "tube.pt"):
+    for bad in (rnd, d / "c.npz", d / "missing.json", d / "tube.npz"):
         code, err = _export(d, bad, capsys)
         assert code == 2 and str(bad) in err, err
     (d / "list.json").write_text("[1, 2]")
@@ -182,8 +182,7 @@ def _edit_embedded_and_hash(model: onnx.ModelProto) -> None:
 
     props = {p.key: p.value for p in model.metadata_props}
     net = net_from_embedded(props["pinstt_tube_float64"], "x")
-    with torch.no_grad():
-        net.head.bias[0] += 3.0  # the centre leaves the task's regions
+    net.head_b[0] += 3.0  # the centre leaves the task's regions
     props.update(pinstt_tube_float64=embed_weights(net), weights_sha256=weights_sha256(net))
     fresh = _graph(net)
     onnx.helper.set_model_props(fresh, props)
@@ -229,7 +228,7 @@ def test_simulate_accepts_certified_and_refuses_changed_case(pipeline, tmp_path,
 def test_raw_onnx_needs_uncertified(pipeline, tmp_path) -> None:
     from pinstt.tube.export import export_onnx
 
-    net, _ = load_tube(pipeline / "tube.pt")
+    net, _ = load_tube(pipeline / "tube.npz")
     export_onnx(net, tmp_path / "raw.onnx", {}, np.linspace(0, net.t_final, 9), 1e-3)
     with pytest.raises(CertificateError, match="not a certified pinstt tube"):
         TubeModel(tmp_path / "raw.onnx")
@@ -243,14 +242,14 @@ def test_one_dimensional_tube_for_two_dimensional_spec(pipeline, tmp_path, capsy
     from pinstt.tube.network import TubeNet
 
     d = _copy(pipeline, tmp_path)
-    _, meta = load_tube(d / "tube.pt")
+    _, meta = load_tube(d / "tube.npz")
     case = load_case(d / f"{CASE}.yaml")
     spec = parse_file(case.spec_path)
     narrow = TubeNet(1, spec.horizon, 16, 2, r_floor=0.05)
     with pytest.raises(ArtifactError, match="1-dimensional centre but the spec's signal has 2"):
         verify_tube(narrow, spec, case)
-    save_tube(d / "narrow.pt", narrow, meta)
-    code = main(["verify", "--case", str(d / f"{CASE}.yaml"), "--tube", str(d / "narrow.pt"),
+    save_tube(d / "narrow.npz", narrow, meta)
+    code = main(["verify", "--case", str(d / f"{CASE}.yaml"), "--tube", str(d / "narrow.npz"),
                  "-o", str(d / "n.json")])
     assert code == 2 and not (d / "n.json").exists()
     assert "Traceback" not in capsys.readouterr().err
@@ -258,18 +257,16 @@ def test_one_dimensional_tube_for_two_dimensional_spec(pipeline, tmp_path, capsy
 
 @pytest.mark.parametrize("value", [float("nan"), float("inf")])
 def test_non_finite_weights(pipeline, value) -> None:
-    net, _ = load_tube(pipeline / "tube.pt")
+    net, _ = load_tube(pipeline / "tube.npz")
     case = load_case(pipeline / f"{CASE}.yaml")
     spec = parse_file(case.spec_path)
-    with torch.no_grad():
-        net.hidden[0].weight[0, 0] = value
+    net.hidden[0][0][0, 0] = value
     with pytest.raises(ArtifactError, match="non-finite"):
         verify_tube(net, spec, case)
     # the checks behind it are NaN-safe too: neither the prover nor falsification passes
     assert not prove(net, "speed", 1e6, spec.horizon, max_cells=512).passed
     assert not prove(net, "radius_min", -1e6, spec.horizon, max_cells=512).passed
-    with torch.no_grad():
-        net.head.bias[0] = float("nan")
+    net.head_b[0] = float("nan")
     fals = falsify(net, spec, grid_spacing=0.05, l_c=1e6, l_r=1e6, r_min=-1e6, signals=4)
     assert fals.violations
 

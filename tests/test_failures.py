@@ -49,10 +49,10 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
         case = f"specs/{CASE}.yaml"
         for argv in (["sample", "--case", case, "-o", f"{a}/collocation.npz"],
                      ["train", "--case", case, "--collocation", f"{a}/collocation.npz",
-                      "-o", f"{a}/tube.pt", "--log", f"{a}/logs/train.mcap", "--quiet"],
-                     ["verify", "--case", case, "--tube", f"{a}/tube.pt",
+                      "-o", f"{a}/tube.npz", "--log", f"{a}/logs/train.mcap", "--quiet"],
+                     ["verify", "--case", case, "--tube", f"{a}/tube.npz",
                       "-o", f"{a}/certificate.json", "--log", f"{a}/logs/verify.mcap"],
-                     ["export", "--tube", f"{a}/tube.pt", "--certificate",
+                     ["export", "--tube", f"{a}/tube.npz", "--certificate",
                       f"{a}/certificate.json", "-o", f"{a}/verified.onnx"],
                      ["simulate", "--case", case, "--tube", f"{a}/verified.onnx",
                       "--scenario", "nominal", "-o", f"{a}/sim/nominal.mcap"]):
@@ -74,15 +74,6 @@ def rewrite_npz(src: Path, dst: Path, **changes: object) -> None:
     dst.parent.mkdir(parents=True, exist_ok=True)
     with open(dst, "wb") as handle:
         np.savez(handle, **arrays)
-
-
-def rewrite_pt(src: Path, dst: Path, **changes: object) -> None:
-    import torch
-
-    payload = torch.load(src, map_location="cpu", weights_only=True)
-    payload["meta_json"] = json.dumps({**json.loads(payload["meta_json"]), **changes})
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(payload, dst)
 
 
 def rewrite_json(src: Path, dst: Path, **changes: object) -> None:
@@ -113,7 +104,7 @@ def rewrite_mcap(src: Path, dst: Path, **changes: object) -> None:
                 log.write(topic, t, message)
 
 
-REWRITE = {".npz": rewrite_npz, ".pt": rewrite_pt, ".json": rewrite_json,
+REWRITE = {".npz": rewrite_npz, ".json": rewrite_json,
            ".onnx": rewrite_onnx, ".mcap": rewrite_mcap}
 
 
@@ -136,14 +127,14 @@ def test_train_refuses_collocation_of_unknown_version(built: Path,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
     coll = future(built, "collocation.npz")
     code, _, err = run_cli(["train", "--case", f"specs/{CASE}.yaml", "--collocation", str(coll),
-                            "-o", "out/tube.pt", "--quiet"], capsys)
+                            "-o", "out/tube.npz", "--quiet"], capsys)
     assert_refused(code, err, "train", coll, "collocation")
     assert not Path("out").exists()
 
 
 def test_verify_refuses_tube_of_unknown_version(built: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    tube = future(built, "tube.pt")
+    tube = future(built, "tube.npz")
     code, _, err = run_cli(["verify", "--case", f"specs/{CASE}.yaml", "--tube", str(tube),
                             "-o", "out/certificate.json"], capsys)
     assert_refused(code, err, "verify", tube, "tube")
@@ -152,7 +143,7 @@ def test_verify_refuses_tube_of_unknown_version(built: Path,
 
 def test_export_refuses_tube_of_unknown_version(built: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    tube = future(built, "tube.pt")
+    tube = future(built, "tube.npz")
     code, _, err = run_cli(["export", "--tube", str(tube), "--certificate",
                             f"artifacts/{CASE}/certificate.json", "-o", "out/v.onnx"], capsys)
     assert_refused(code, err, "export", tube, "tube")
@@ -162,7 +153,7 @@ def test_export_refuses_tube_of_unknown_version(built: Path,
 def test_export_refuses_certificate_of_unknown_version(built: Path,
                                                        capsys: pytest.CaptureFixture[str]) -> None:
     cert = future(built, "certificate.json")
-    code, _, err = run_cli(["export", "--tube", f"artifacts/{CASE}/tube.pt", "--certificate",
+    code, _, err = run_cli(["export", "--tube", f"artifacts/{CASE}/tube.npz", "--certificate",
                             str(cert), "-o", "out/v.onnx"], capsys)
     assert_refused(code, err, "export", cert, "certificate")
     assert not Path("out").exists()
@@ -186,7 +177,7 @@ def test_plot_refuses_log_of_unknown_version(built: Path,
 
 
 @pytest.mark.parametrize("name, kind", [
-    ("collocation.npz", "collocation"), ("tube.pt", "tube"), ("certificate.json", "certificate"),
+    ("collocation.npz", "collocation"), ("tube.npz", "tube"), ("certificate.json", "certificate"),
     ("verified.onnx", "onnx"), ("sim/nominal.mcap", "log"), ("sim/nominal.json", "simulation"),
 ])
 def test_inspect_refuses_unknown_version(built: Path, capsys: pytest.CaptureFixture[str],
@@ -197,7 +188,7 @@ def test_inspect_refuses_unknown_version(built: Path, capsys: pytest.CaptureFixt
 
 
 def test_inspect_refuses_unknown_kind(built: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    path = future(built, "tube.pt", kind="hologram", format_version=1)
+    path = future(built, "tube.npz", kind="hologram", format_version=1)
     code, _, err = run_cli(["inspect", str(path)], capsys)
     assert code == 2
     assert f"{path}: unknown artifact kind 'hologram'" in err
@@ -206,17 +197,15 @@ def test_inspect_refuses_unknown_kind(built: Path, capsys: pytest.CaptureFixture
 def test_inspect_marks_an_unreadable_upstream_artifact(built: Path,
                                                        capsys: pytest.CaptureFixture[str]) -> None:
     """An upstream file in an unknown format is flagged in the chain, not fatal."""
-    import torch
-
     a = built / "artifacts" / CASE
     coll = built / "future" / "coll999.npz"
     rewrite_npz(a / "collocation.npz", coll, format_version=999)
-    payload = torch.load(a / "tube.pt", weights_only=True)
-    meta = json.loads(payload["meta_json"])
-    meta["inputs"]["collocation"] = {"path": "future/coll999.npz", "sha256": _sha(coll)}
-    payload["meta_json"] = json.dumps(meta)
-    torch.save(payload, built / "future" / "tube-up.pt")
-    code, out, err = run_cli(["inspect", "future/tube-up.pt", "--json"], capsys)
+    with np.load(a / "tube.npz", allow_pickle=False) as data:
+        meta = json.loads(str(data["meta"]))
+    rewrite_npz(a / "tube.npz", built / "future" / "tube-up.npz",
+                inputs={**meta["inputs"], "collocation": {"path": "future/coll999.npz",
+                                                          "sha256": _sha(coll)}})
+    code, out, err = run_cli(["inspect", "future/tube-up.npz", "--json"], capsys)
     assert code == 0, err
     rows = {r["path"]: r for r in json.loads(out) if "status" in r}
     status = rows["future/coll999.npz"]["status"]
@@ -238,7 +227,7 @@ def test_artifacts_are_as_readable_as_normal_files(built: Path) -> None:
     """Every file the stages wrote has the umask's mode, not mkstemp's 0600."""
     files = [p for p in (built / "artifacts" / CASE).rglob("*") if p.is_file()]
     names = {p.relative_to(built / "artifacts" / CASE).as_posix() for p in files}
-    assert {"collocation.npz", "tube.pt", "certificate.json", "verified.onnx",
+    assert {"collocation.npz", "tube.npz", "certificate.json", "verified.onnx",
             "logs/train.mcap", "logs/verify.mcap", "sim/nominal.mcap", "sim/nominal.json"} <= names
     modes = {p.name: oct(stat.S_IMODE(p.stat().st_mode)) for p in files}
     assert set(modes.values()) == {oct(file_mode())}, modes
@@ -297,7 +286,7 @@ def test_signal_mid_training_leaves_no_artifact(tmp_path: Path, sig: signal.Sign
     before = sorted(p.name for p in out.iterdir())
     proc = subprocess.Popen(
         [sys.executable, "-m", "pinstt.cli", "train", "--case", str(tmp_path / "quadrotor.yaml"),
-         "--collocation", str(out / "collocation.npz"), "-o", str(out / "tube.pt")],
+         "--collocation", str(out / "collocation.npz"), "-o", str(out / "tube.npz")],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     stderr = PipeReader(proc.stderr)
     try:
@@ -315,4 +304,4 @@ def test_signal_mid_training_leaves_no_artifact(tmp_path: Path, sig: signal.Sign
     assert returncode == code, rest
     assert f"pinstt train: {word}; no artifact was written" in rest
     assert "Traceback" not in rest
-    assert sorted(p.name for p in out.iterdir()) == before  # no tube.pt, no temporary file
+    assert sorted(p.name for p in out.iterdir()) == before  # no tube.npz, no temporary file

@@ -15,10 +15,10 @@ from pinstt.sim.mcap_log import read_topics
 def _verified(yml: Path, out: Path) -> Path:
     assert main(["sample", "--case", str(yml), "-o", str(out / "c.npz")]) == 0
     assert main(["train", "--case", str(yml), "--collocation", str(out / "c.npz"),
-                 "-o", str(out / "tube.pt"), "--quiet"]) == 0
-    assert main(["verify", "--case", str(yml), "--tube", str(out / "tube.pt"),
+                 "-o", str(out / "tube.npz"), "--quiet"]) == 0
+    assert main(["verify", "--case", str(yml), "--tube", str(out / "tube.npz"),
                  "-o", str(out / "cert.json")]) == 0
-    assert main(["export", "--tube", str(out / "tube.pt"), "--certificate", str(out / "cert.json"),
+    assert main(["export", "--tube", str(out / "tube.npz"), "--certificate", str(out / "cert.json"),
                  "-o", str(out / "verified.onnx")]) == 0
     return out / "verified.onnx"
 

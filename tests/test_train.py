@@ -1,7 +1,8 @@
-"""Tube synthesis: collocation, training to a positive margin, infeasible tasks, tube.pt."""
+"""Tube synthesis: collocation, training to a positive margin, infeasible tasks, tube.npz."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,8 @@ from pinstt.config import load_case
 from pinstt.errors import ArtifactError, ConfigError, InfeasibleError
 from pinstt.stl import parse, parse_file
 from pinstt.stl.tube_bounds import tube_robustness
+from pinstt.tube.bounds import evaluate
+from pinstt.tube.certificate import weights_sha256
 from pinstt.tube.collocation import make_collocation, read_collocation
 from pinstt.tube.goals import training_goals
 from pinstt.tube.store import load_tube, save_tube
@@ -93,14 +96,14 @@ def test_infeasible_task_exits_3_with_the_message_and_no_file(case_copy, tmp_pat
                     .read_text().replace("stlfrag-2.stl", "far.stl"), stl_text=FAR_SPEC)
     coll = tmp_path / "coll.npz"
     assert main(["sample", "--case", str(yml), "-o", str(coll)]) == 0
-    tube = tmp_path / "tube.pt"
+    tube = tmp_path / "tube.npz"
     code = main(["train", "--case", str(yml), "--collocation", str(coll), "-o", str(tube), "--quiet"])
     err = capsys.readouterr().err
     assert code == 3
     assert "specification cannot be achieved within the declared limits" in err
     assert "moves at most L_c + L_r = 0.6 m/s" in err  # refused before training starts
     assert not tube.exists()
-    assert not list(tmp_path.glob(".tube.pt*"))
+    assert not list(tmp_path.glob(".tube.npz*"))
 
 
 def test_task_infeasible_only_in_combination_stalls_and_exits_3(case_copy) -> None:
@@ -126,20 +129,28 @@ spec S -> (F[0,5] A & G[0,5] (B | x >= -100))""")
 def test_tube_round_trip_and_refusals(case_copy, tmp_path) -> None:
     yml = case_copy("stlfrag-2")
     _, _, _, (net, _) = _train(yml)
-    path = tmp_path / "tube.pt"
-    meta = {"kind": "tube", "format_version": 1, "inputs": {}}
+    path = tmp_path / "tube.npz"
+    meta = {"kind": "tube", "format_version": 2, "inputs": {}}
     save_tube(path, net, meta)
     loaded, meta2 = load_tube(path)
-    t = torch.linspace(0, 20, 11)
-    for a, b in zip(net.float()(t), loaded(t)):
-        assert torch.allclose(a, b)
-    bad = tmp_path / "bad.pt"
+    assert meta2 == meta
+    t = np.linspace(0, 20, 11)
+    with torch.no_grad():
+        expected = [x.numpy() for x in net.double()(torch.from_numpy(t))]
+    for a, b in zip(expected, evaluate(loaded, t)):  # the float64 weights, exactly
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    assert weights_sha256(loaded) == weights_sha256(net)
+    bad = tmp_path / "bad.npz"
     save_tube(bad, net, {**meta, "format_version": 999})
     with pytest.raises(ArtifactError, match="format version 999 is not supported"):
         load_tube(bad)
-    (tmp_path / "junk.pt").write_bytes(b"not a tube")
+    (tmp_path / "junk.npz").write_bytes(b"not a tube")
     with pytest.raises(ArtifactError, match="not a loadable pinstt tube"):
-        load_tube(tmp_path / "junk.pt")
+        load_tube(tmp_path / "junk.npz")
+    old = tmp_path / "tube.pt"  # format version 1 was a torch file: refused by name
+    torch.save({"meta_json": json.dumps({**meta, "format_version": 1})}, old)
+    with pytest.raises(ArtifactError, match="tube format version 1 .* rebuild it"):
+        load_tube(old)
 
 
 def test_collocation_file_round_trip(case_copy, tmp_path) -> None:

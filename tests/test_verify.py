@@ -132,14 +132,14 @@ def _pipeline(yml: Path, out: Path, seed: int = 0) -> None:
     out.mkdir(exist_ok=True)
     assert main(["sample", "--case", str(yml), "-o", str(out / "c.npz")]) == 0
     assert main(["train", "--case", str(yml), "--collocation", str(out / "c.npz"),
-                 "-o", str(out / "tube.pt"), "--quiet", "--seed", str(seed)]) == 0
+                 "-o", str(out / "tube.npz"), "--quiet", "--seed", str(seed)]) == 0
 
 
 def test_cli_certificate_export_and_refusals(case_copy, tmp_path, capsys) -> None:
     yml = case_copy("stlfrag-2")
     _pipeline(yml, tmp_path)
     cert = tmp_path / "certificate.json"
-    assert main(["verify", "--case", str(yml), "--tube", str(tmp_path / "tube.pt"), "-o", str(cert)]) == 0
+    assert main(["verify", "--case", str(yml), "--tube", str(tmp_path / "tube.npz"), "-o", str(cert)]) == 0
     data = json.loads(cert.read_text())
     names = [c["name"] for c in data["checks"]]
     assert names[:4] == ["speed", "radius_rate", "radius_min", "stl"]
@@ -147,7 +147,7 @@ def test_cli_certificate_export_and_refusals(case_copy, tmp_path, capsys) -> Non
     assert data["passed"] and data["paper_condition"]["theorem"] == "th:constr"
     assert (tmp_path / "certificate.mcap").exists()
     onnx_path = tmp_path / "verified.onnx"
-    assert main(["export", "--tube", str(tmp_path / "tube.pt"), "--certificate", str(cert),
+    assert main(["export", "--tube", str(tmp_path / "tube.npz"), "--certificate", str(cert),
                  "-o", str(onnx_path)]) == 0
     from pinstt.tube.model import TubeModel
 
@@ -155,7 +155,7 @@ def test_cli_certificate_export_and_refusals(case_copy, tmp_path, capsys) -> Non
     assert model.signal_names == ("x", "y")
     # mismatched: a certificate for another tube
     _pipeline(yml, tmp_path / "other", seed=5)
-    code = main(["export", "--tube", str(tmp_path / "other" / "tube.pt"), "--certificate",
+    code = main(["export", "--tube", str(tmp_path / "other" / "tube.npz"), "--certificate",
                  str(cert), "-o", str(tmp_path / "x.onnx")])
     assert code == 2 and not (tmp_path / "x.onnx").exists()
     assert "certifies a different tube" in capsys.readouterr().err
@@ -164,7 +164,7 @@ def test_cli_certificate_export_and_refusals(case_copy, tmp_path, capsys) -> Non
     data["checks"][0]["passed"] = False
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(data))
-    code = main(["export", "--tube", str(tmp_path / "tube.pt"), "--certificate", str(bad),
+    code = main(["export", "--tube", str(tmp_path / "tube.npz"), "--certificate", str(bad),
                  "-o", str(tmp_path / "y.onnx")])
     assert code == 4 and not (tmp_path / "y.onnx").exists()
     assert "refusing to export" in capsys.readouterr().err
@@ -176,7 +176,7 @@ def test_verify_exits_4_and_names_the_failed_check(case_copy, tmp_path, capsys) 
     tight = yml.read_text().replace("L_c: 0.5", "L_c: 0.01")
     yml.write_text(tight)
     # the tube was made from other settings: verify refuses the stale tube, naming why
-    code = main(["verify", "--case", str(yml), "--tube", str(tmp_path / "tube.pt"),
+    code = main(["verify", "--case", str(yml), "--tube", str(tmp_path / "tube.npz"),
                  "-o", str(tmp_path / "cert.json")])
     assert code == 2 and "different case" in capsys.readouterr().err
 

@@ -109,7 +109,7 @@ def test_quadrotor_builds_from_nothing(built: tuple[Path, subprocess.CompletedPr
     assert job_counts(run.stdout) == {rule: 1 for rule in OFFLINE}
     assert "4 of 4 steps (100%) done" in run.stdout
     art = workdir / "artifacts" / "quadrotor"
-    for name in ("collocation.npz", "tube.pt", "certificate.json", "verified.onnx",
+    for name in ("collocation.npz", "tube.npz", "certificate.json", "verified.onnx",
                  "logs/sample.mcap", "logs/train.mcap", "logs/verify.mcap", "logs/export.mcap",
                  "logs/sample.log", "logs/train.log", "logs/verify.log", "logs/export.log"):
         assert (art / name).is_file(), name
@@ -149,7 +149,7 @@ def test_nominal_simulation_and_inspect(built: tuple[Path, subprocess.CompletedP
     rows = json.loads(js.stdout)
     kinds = {r["path"]: r["meta"]["kind"] for r in rows if "meta" in r}
     assert kinds == {"artifacts/quadrotor/verified.onnx": "onnx",
-                     "artifacts/quadrotor/tube.pt": "tube",
+                     "artifacts/quadrotor/tube.npz": "tube",
                      "artifacts/quadrotor/certificate.json": "certificate",
                      "artifacts/quadrotor/collocation.npz": "collocation"}
     leaves = {r["path"]: r["status"] for r in rows if "status" in r}
@@ -216,7 +216,7 @@ def test_infeasible_task_fails_with_a_message_and_no_tube(tmp_path: Path) -> Non
     assert "Error in rule train" in run.stdout
     art = workdir / "artifacts" / "far"
     assert (art / "collocation.npz").is_file()
-    assert not (art / "tube.pt").exists()
+    assert not (art / "tube.npz").exists()
     assert not (art / "verified.onnx").exists()
     assert temporary_files(workdir / "artifacts") == []
     # the logs of the failed run stay for review (Snakemake deletes outputs, not logs)
@@ -271,9 +271,9 @@ def test_a_case_warm_started_from_the_plan_plans_first(tmp_path: Path) -> None:
     specs = workdir / "specs"
     (specs / "planned.yaml").write_text((specs / "stlfrag-2.yaml").read_text()
                                         + "training:\n  warm_start: plan\n")
-    run = snakemake(workdir, "-n", "-p", "artifacts/planned/tube.pt")
+    run = snakemake(workdir, "-n", "-p", "artifacts/planned/tube.npz")
     assert run.returncode == 0, run.stdout[-3000:]
     assert job_counts(run.stdout) == {"plan": 1, "sample": 1, "train": 1}
     assert "--plan artifacts/planned/plan.npz" in run.stdout
-    plain = snakemake(workdir, "-n", "artifacts/stlfrag-2/tube.pt")
+    plain = snakemake(workdir, "-n", "artifacts/stlfrag-2/tube.npz")
     assert "plan" not in job_counts(plain.stdout)

@@ -24,7 +24,7 @@ from pinstt.tube.store import load_tube
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--tube", required=True, type=Path, help="tube.pt")
+    parser.add_argument("--tube", required=True, type=Path, help="tube.npz")
     parser.add_argument("--certificate", required=True, type=Path, help="certificate.json")
     parser.add_argument("--case", type=Path, metavar="YAML",
                         help="case settings to re-verify against (default: the one the "

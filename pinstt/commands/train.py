@@ -1,4 +1,4 @@
-"""`pinstt train`: train the tube network of a case -> tube.pt (+ an MCAP training log)."""
+"""`pinstt train`: train the tube network of a case -> tube.npz (+ an MCAP training log)."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ from pinstt.tube.train import TrainReport, train
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_case_argument(parser)
     parser.add_argument("--collocation", required=True, type=Path, help="collocation.npz")
-    parser.add_argument("-o", "--output", required=True, type=Path, help="tube.pt to write")
+    parser.add_argument("-o", "--output", required=True, type=Path, help="tube.npz to write")
     parser.add_argument("--log", type=Path, help="MCAP training log (default: beside the output)")
     parser.add_argument("--seed", type=int, help="override training.seed")
     parser.add_argument("--plan", type=Path, help="plan.npz of 'pinstt plan' (for warm_start: plan)")

@@ -17,7 +17,7 @@ from pinstt.tube.verify import Verification, verify_tube
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_case_argument(parser)
-    parser.add_argument("--tube", required=True, type=Path, help="tube.pt")
+    parser.add_argument("--tube", required=True, type=Path, help="tube.npz")
     parser.add_argument("-o", "--output", required=True, type=Path, help="certificate.json")
     parser.add_argument("--log", type=Path, help="MCAP verification log (default: beside output)")
     parser.add_argument("--require-tracking", action="store_true",

@@ -24,12 +24,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-import torch
 
-from pinstt.tube.network import ACTIVATIONS, TubeNet
+# NetParams and net_params live in the torch-free pinstt.tube.params; re-exported here
+from pinstt.tube.params import ACTIVATIONS, NetParams, net_params  # noqa: F401
+
+if TYPE_CHECKING:
+    from pinstt.tube.network import TubeNet
 
 _EPS = float(np.finfo(np.float64).eps)
 #: Elementwise round-off allowance (absolute, scaled by 1 + |value|) after a nonlinear op.
@@ -55,42 +58,6 @@ CHECKS: tuple[str, ...] = ("speed", "radius_rate", "radius_min")
 # --------------------------------------------------------------------------------------------
 # network parameters and exact float64 evaluation
 # --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class NetParams:
-    """Float64 copy of a :class:`TubeNet`'s weights, so bounds never touch torch state."""
-
-    dim: int
-    t_final: float
-    activation: str
-    hidden: tuple[tuple[np.ndarray, np.ndarray], ...]  # (W (out, in), b (out,)) per layer
-    head_w: np.ndarray  # (dim + 1, width)
-    head_b: np.ndarray  # (dim + 1,)
-    c_offset: np.ndarray  # (dim,)
-    c_scale: np.ndarray  # (dim,)
-    r_floor: float
-    r_scale: float
-
-
-def net_params(net: TubeNet | NetParams) -> NetParams:
-    """Extract the weights of ``net`` as float64 numpy arrays (no-op for :class:`NetParams`)."""
-    if isinstance(net, NetParams):
-        return net
-    if not isinstance(net, TubeNet):
-        raise TypeError(f"expected a TubeNet, got {type(net).__name__}")
-    if net.activation not in ACTIVATIONS:
-        raise ValueError(f"unknown activation {net.activation!r}")
-
-    def arr(x: torch.Tensor) -> np.ndarray:
-        """A float64 numpy copy of a tensor."""
-        return x.detach().cpu().to(torch.float64).numpy().copy()
-
-    hidden = tuple((arr(layer.weight), arr(layer.bias)) for layer in net.hidden)
-    return NetParams(dim=net.dim, t_final=net.t_final, activation=net.activation, hidden=hidden,
-                     head_w=arr(net.head.weight), head_b=arr(net.head.bias),
-                     c_offset=arr(net.c_offset), c_scale=arr(net.c_scale),
-                     r_floor=float(net.r_floor), r_scale=float(net.r_scale))
 
 
 def _act(name: str, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -12,7 +12,7 @@ import hashlib
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,8 +22,10 @@ from pinstt.errors import ArtifactError
 from pinstt.stl import ir
 from pinstt.tube.bounds import NetParams, net_params
 from pinstt.tube.checks import _finite
-from pinstt.tube.network import TubeNet
 from pinstt.tube.verify import Verification
+
+if TYPE_CHECKING:
+    from pinstt.tube.network import TubeNet
 
 #: Relative / absolute tolerance for numbers of a re-derived certificate (the verification is
 #: deterministic; this only absorbs last-bit differences of a BLAS on another machine).

@@ -18,13 +18,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pinstt.tube.bounds import (_CRIT_PAD, NetParams, _act, _act_range, _affine_iv,
                                 _mul_iv, _pad, _sig_slope_range, _sigmoid, _slope_range,
                                 net_params)
-from pinstt.tube.network import TubeNet
+
+if TYPE_CHECKING:
+    from pinstt.tube.network import TubeNet
 
 _EPS = float(np.finfo(np.float64).eps)
 

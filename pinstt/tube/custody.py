@@ -17,50 +17,50 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
 from pinstt.artifacts import input_hash, sha256_file
 from pinstt.commands.common import check_upstream, load_case_and_spec
 from pinstt.config import CaseConfig
 from pinstt.errors import ArtifactError, CertificateError
 from pinstt.stl import ir
-from pinstt.tube.network import TubeNet
+from pinstt.tube.params import (NetParams, architecture, net_params, params_from_state,
+                                state_arrays)
+
+if TYPE_CHECKING:
+    from pinstt.tube.network import TubeNet
 
 #: ONNX metadata keys written by export and checked on load.
 WEIGHTS_KEY = "pinstt_tube_float64"
 KEYS = ("spec_sha256", "case_sha256", "certificate_sha256", "weights_sha256", "certified")
 
 
-def embed_weights(net: TubeNet) -> str:
+def embed_weights(net: "TubeNet | NetParams") -> str:
     """The network's architecture and exact weights as JSON (floats round-trip exactly)."""
-    state = {k: {"dtype": str(v.dtype).removeprefix("torch."), "shape": list(v.shape),
-                 "values": v.detach().cpu().to(torch.float64).reshape(-1).tolist()}
-             for k, v in net.state_dict().items()}
-    return json.dumps({"architecture": net.architecture(), "state_dict": state})
+    p = net_params(net)
+    state = {k: {"dtype": "float64", "shape": list(v.shape), "values": v.reshape(-1).tolist()}
+             for k, v in state_arrays(p).items()}
+    return json.dumps({"architecture": architecture(p), "state_dict": state})
 
 
-def net_from_embedded(text: str, where: str) -> TubeNet:
-    """Rebuild the certified network from :func:`embed_weights` output; refuse anything else."""
+def net_from_embedded(text: str, where: str) -> NetParams:
+    """Rebuild the certified weights from :func:`embed_weights` output; refuse anything else."""
     try:
         data = json.loads(text)
-        net = TubeNet.from_architecture(data["architecture"])
         state = {}
         for key, entry in data["state_dict"].items():
-            dtype = {"float32": torch.float32, "float64": torch.float64}[entry["dtype"]]
-            state[key] = torch.tensor(entry["values"], dtype=torch.float64).to(dtype).reshape(
-                entry["shape"])
-        if any(v.dtype == torch.float64 for v in state.values()):
-            net = net.double()
-        net.load_state_dict(state)
+            values = np.asarray(entry["values"], dtype=np.float64)
+            if {"float32": True, "float64": False}[entry["dtype"]]:  # older exports kept it
+                values = values.astype(np.float32).astype(np.float64)
+            state[key] = values.reshape(entry["shape"])
+        return params_from_state(data["architecture"], state)
     except (json.JSONDecodeError, KeyError, TypeError, ValueError, RuntimeError,
             AttributeError) as exc:
         raise ArtifactError(f"{where}: the embedded certified weights ({WEIGHTS_KEY}) are "
                             f"unreadable ({type(exc).__name__}); re-export it with "
                             "'pinstt export'") from None
-    return net.eval()
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ class Rederived:
     failed: list[str]
 
 
-def rederive(net: TubeNet, spec: ir.Spec, case: CaseConfig, meta: dict[str, Any],
+def rederive(net: "TubeNet | NetParams", spec: ir.Spec, case: CaseConfig, meta: dict[str, Any],
              tube_sha256: str) -> Rederived:
     """Run the verification again and build its certificate dict (JSON-normalised)."""
     from pinstt.tube.certificate import build_certificate

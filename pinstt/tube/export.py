@@ -14,7 +14,6 @@ within that bound, before the file is renamed into place.
 
 from __future__ import annotations
 
-import copy
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -22,16 +21,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import onnx
-import torch
 from onnx import TensorProto, helper, numpy_helper
 
 from pinstt import __version__
 from pinstt.artifacts import atomic_path
 from pinstt.errors import CertificateError
-from pinstt.tube.network import TubeNet
+from pinstt.tube.bounds import evaluate
+from pinstt.tube.params import NetParams, net_params
 
 if TYPE_CHECKING:
     from pinstt.tube.float32 import Float32Bound
+    from pinstt.tube.network import TubeNet
 
 #: ONNX opset and IR version of the exported graph (onnxruntime >= 1.13 runs them).
 OPSET = 17
@@ -39,12 +39,9 @@ IR_VERSION = 8
 OUTPUT_NAMES = ("c", "r", "dc", "dr")
 
 
-def _graph(net: TubeNet) -> onnx.ModelProto:
+def _graph(net: TubeNet | NetParams) -> onnx.ModelProto:
     """Build the ONNX model of ``net`` (weights rounded once from float64 to float32)."""
-    def w64(x: torch.Tensor) -> np.ndarray:
-        """A float64 numpy view of a parameter."""
-        return x.detach().cpu().to(torch.float64).numpy()
-
+    p = net_params(net)
     inits: list[onnx.TensorProto] = []
     nodes: list[onnx.NodeProto] = []
 
@@ -58,21 +55,20 @@ def _graph(net: TubeNet) -> onnx.ModelProto:
         nodes.append(helper.make_node(op, inputs, [output], name=f"{op}_{output}", **attrs))
         return output
 
-    gain = 2.0 / net.t_final
+    gain = 2.0 / p.t_final
     axes = "axes_1"
     inits.append(numpy_helper.from_array(np.array([1], dtype=np.int64), axes))
     t2 = node("Unsqueeze", ["t", axes], "t_col")
     s = node("Sub", [node("Mul", [t2, const("gain", gain)], "t_scaled"), const("one", 1.0)], "s")
     h, dh = s, None
-    for i, layer in enumerate(net.hidden):
-        w, b = w64(layer.weight), w64(layer.bias)
+    for i, (w, b) in enumerate(p.hidden):
         z = node("Add", [node("MatMul", [h, const(f"W{i}", w.T)], f"hw{i}"),
                          const(f"b{i}", b)], f"z{i}")
         if dh is None:  # first layer: dh/dt of the input is the constant gain
             dz = const(f"dz{i}", gain * w.T)
         else:
             dz = node("MatMul", [dh, f"W{i}"], f"dz{i}")
-        if net.activation == "tanh":
+        if p.activation == "tanh":
             a = node("Tanh", [z], f"h{i}")
             slope = node("Sub", ["one", node("Mul", [a, a], f"hh{i}")], f"slope{i}")
         else:
@@ -86,9 +82,8 @@ def _graph(net: TubeNet) -> onnx.ModelProto:
         dh = node("Expand", [const("dh_in", np.array([[gain]])), node("Shape", [t2], "t_shape")],
                   "dh_in_n")
 
-    d = net.dim
-    head_w, head_b = w64(net.head.weight), w64(net.head.bias)
-    c_scale, c_offset = w64(net.c_scale), w64(net.c_offset)
+    d = p.dim
+    head_w, head_b, c_scale, c_offset = p.head_w, p.head_b, p.c_scale, p.c_offset
     wc = (c_scale[:, None] * head_w[:d]).T  # (width, dim), c_scale folded in
     bc = c_offset + c_scale * head_b[:d]
     node("Add", [node("MatMul", [h, const("Wc", wc)], "hwc"), const("bc", bc)], "c")
@@ -101,8 +96,8 @@ def _graph(net: TubeNet) -> onnx.ModelProto:
     tail = node("Log", [node("Add", ["one", node("Exp", [neg_abs], "exp_zr")], "one_exp_zr")],
                 "log_zr")
     sp = node("Add", [node("Relu", [zr], "relu_zr"), tail], "softplus_zr")
-    node("Add", [const("r_floor", net.r_floor),
-                 node("Mul", [const("r_scale", net.r_scale), sp], "r_scaled")], "r")
+    node("Add", [const("r_floor", p.r_floor),
+                 node("Mul", [const("r_scale", p.r_scale), sp], "r_scaled")], "r")
     sg = node("Sigmoid", [zr], "sig_zr")
     node("Mul", [node("Mul", ["r_scale", sg], "r_sig"), dzr], "dr")
 
@@ -132,11 +127,9 @@ def _same(key: str, given: str, actual: str) -> bool:
         return False
 
 
-def _reference(net: TubeNet, t: np.ndarray) -> list[np.ndarray]:
-    """The float64 torch network at times ``t`` (N,): [c, r, dc, dr]."""
-    ref = copy.deepcopy(net).to(torch.float64).eval()
-    with torch.no_grad():
-        return [x.numpy() for x in ref(torch.from_numpy(np.asarray(t, dtype=np.float64)))]
+def _reference(p: NetParams, t: np.ndarray) -> list[np.ndarray]:
+    """The float64 network at times ``t`` (N,): [c, r, dc, dr]."""
+    return list(evaluate(p, np.asarray(t, dtype=np.float64)))
 
 
 @dataclass(frozen=True)
@@ -150,7 +143,7 @@ class ExportCheck:
     cells: int
 
 
-def export_onnx(net: TubeNet, path: str | os.PathLike[str], metadata: Mapping[str, str],
+def export_onnx(net: TubeNet | NetParams, path: str | os.PathLike[str], metadata: Mapping[str, str],
                 check_times: np.ndarray, tolerance: float, *, cells: int = 1024) -> ExportCheck:
     """Write ``net`` as a single-file ONNX model once its float32 error is proven within tolerance.
 
@@ -172,8 +165,7 @@ def export_onnx(net: TubeNet, path: str | os.PathLike[str], metadata: Mapping[st
     """
     from pinstt.tube.float32 import float32_error_bound
 
-    if not isinstance(net, TubeNet):
-        raise TypeError(f"expected a TubeNet, got {type(net).__name__}")
+    net = net_params(net)  # TypeError for anything but a tube network
     tolerance = float(tolerance)
     if not (np.isfinite(tolerance) and tolerance >= 0.0):
         raise ValueError(f"tolerance must be finite and >= 0, got {tolerance}")
@@ -208,7 +200,7 @@ def export_onnx(net: TubeNet, path: str | os.PathLike[str], metadata: Mapping[st
     return ExportCheck(bound.worst, bound.where(), observed, where, int(cells))
 
 
-def _check_file(net: TubeNet, file: os.PathLike[str], times: np.ndarray,
+def _check_file(net: NetParams, file: os.PathLike[str], times: np.ndarray,
                 bound: "Float32Bound") -> tuple[float, str]:
     """Run the written model with onnxruntime; its error at every probe time must lie within
     the proven bound of that time's cell. Returns the largest error seen and where."""

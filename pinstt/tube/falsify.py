@@ -9,14 +9,16 @@ rates and radius at random times. A certified tube must never show a violation h
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from pinstt.stl import ir
 from pinstt.stl.semantics import robustness
-from pinstt.tube.bounds import evaluate, net_params
-from pinstt.tube.network import TubeNet
+from pinstt.tube.bounds import NetParams, evaluate, net_params
+
+if TYPE_CHECKING:
+    from pinstt.tube.network import TubeNet
 
 
 @dataclass
@@ -37,7 +39,7 @@ class Falsification:
                 "passed": not self.violations}
 
 
-def falsify(net: TubeNet, spec: ir.Spec, *, grid_spacing: float, l_c: float, l_r: float,
+def falsify(net: TubeNet | NetParams, spec: ir.Spec, *, grid_spacing: float, l_c: float, l_r: float,
             r_min: float, signals: int = 64, refine: int = 5, seed: int = 0) -> Falsification:
     """Search for a signal in the tube violating ``spec``, or a rate/radius violation."""
     rng = np.random.default_rng(seed)

@@ -27,12 +27,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pinstt.tube.bounds import (NetParams, _act_range, _affine_iv, _mul_iv, _sig_slope_range,
                                 _sigmoid, _slope_range, _softplus, net_params)
-from pinstt.tube.network import TubeNet
+
+if TYPE_CHECKING:
+    from pinstt.tube.network import TubeNet
 
 #: float32 unit round-off.
 U = 2.0 ** -24

@@ -18,11 +18,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-ACTIVATIONS = ("tanh", "silu")
+from pinstt.tube.params import ACTIVATIONS, NetParams, params_from_state
 
 
 def activation_and_slope(name: str, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -69,7 +70,7 @@ class TubeNet(nn.Module):
         self.register_buffer("c_scale", scale.clone())
 
     def architecture(self) -> dict[str, Any]:
-        """Constructor arguments, as plain data (stored in ``tube.pt``)."""
+        """Constructor arguments, as plain data (stored in ``tube.npz``)."""
         return {"dim": self.dim, "t_final": self.t_final, "width": self.width, "depth": self.depth,
                 "activation": self.activation, "r_floor": self.r_floor, "r_scale": self.r_scale,
                 "c_offset": self.c_offset.tolist(), "c_scale": self.c_scale.tolist()}
@@ -78,6 +79,21 @@ class TubeNet(nn.Module):
     def from_architecture(cls, arch: dict[str, Any]) -> "TubeNet":
         """Rebuild an (untrained) network from :meth:`architecture` output."""
         return cls(**arch)
+
+    def params(self) -> NetParams:
+        """The weights as float64 numpy arrays (what tube.npz stores and the proofs read)."""
+        state = {k: v.detach().cpu().to(torch.float64).numpy().copy()
+                 for k, v in self.state_dict().items()}
+        return params_from_state(self.architecture(), state)
+
+    @classmethod
+    def from_params(cls, p: NetParams) -> "TubeNet":
+        """A float64 network holding exactly the weights ``p`` (e.g. to train on from them)."""
+        from pinstt.tube.params import architecture, state_arrays
+
+        net = cls.from_architecture(architecture(p)).double()
+        net.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in state_arrays(p).items()})
+        return net.eval()
 
     def forward(self, t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Evaluate the tube at times ``t``: (N,) -> c (N, dim), r (N,), dc (N, dim), dr (N,)."""

@@ -9,13 +9,17 @@ do not fit the spec, or whose weights, buffers or scalars are not finite.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pinstt.errors import ArtifactError
 from pinstt.stl import ir
 from pinstt.tube.bounds import NetParams, net_params
-from pinstt.tube.network import ACTIVATIONS, TubeNet
+from pinstt.tube.params import ACTIVATIONS
+
+if TYPE_CHECKING:
+    from pinstt.tube.network import TubeNet
 
 #: Largest hidden depth and width accepted (far above any trained tube; keeps proofs bounded).
 MAX_DEPTH = 32
@@ -24,12 +28,14 @@ MAX_WIDTH = 4096
 
 def check_network(net: TubeNet | NetParams, spec: ir.Spec, where: str = "tube") -> NetParams:
     """Refuse ``net`` unless it is a finite MLP tube of ``spec``'s dimension and horizon."""
-    if not isinstance(net, (TubeNet, NetParams)):
-        raise ArtifactError(f"{where}: not a tube network ({type(net).__name__})")
-    if net.activation not in ACTIVATIONS:
-        raise ArtifactError(f"{where}: unknown activation {net.activation!r}; expected one of "
+    activation = getattr(net, "activation", None)
+    if activation is not None and activation not in ACTIVATIONS:
+        raise ArtifactError(f"{where}: unknown activation {activation!r}; expected one of "
                             f"{', '.join(ACTIVATIONS)}")
-    p = net_params(net)
+    try:
+        p = net_params(net)
+    except TypeError:
+        raise ArtifactError(f"{where}: not a tube network ({type(net).__name__})") from None
     n = spec.layout.dim
     if p.dim != n:
         raise ArtifactError(f"{where}: the tube has a {p.dim}-dimensional centre but the spec's "

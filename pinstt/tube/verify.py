@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,8 +30,10 @@ from pinstt.stl.tube_bounds import tube_robustness_signal
 from pinstt.tube.bounds import evaluate, net_params, prove
 from pinstt.tube.checks import CheckResult
 from pinstt.tube.collocation import check_grid_spacing
-from pinstt.tube.network import TubeNet
 from pinstt.tube.task import initial_state, theorem_lipschitz
+
+if TYPE_CHECKING:
+    from pinstt.tube.network import TubeNet
 
 
 @dataclass

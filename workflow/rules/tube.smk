@@ -55,7 +55,7 @@ rule train:
         settings="specs/{case}.yaml",
         collocation="artifacts/{case}/collocation.npz",
     output:
-        tube="artifacts/{case}/tube.pt",
+        tube="artifacts/{case}/tube.npz",
     params:
         format=FORMAT_VERSIONS["tube"],
         extra=config.get("train_args", ""),
@@ -80,7 +80,7 @@ rule verify:
     input:
         spec=spec_file,
         settings="specs/{case}.yaml",
-        tube="artifacts/{case}/tube.pt",
+        tube="artifacts/{case}/tube.npz",
     output:
         certificate="artifacts/{case}/certificate.json",
     params:
@@ -104,7 +104,7 @@ rule export:
     input:
         spec=spec_file,
         settings="specs/{case}.yaml",
-        tube="artifacts/{case}/tube.pt",
+        tube="artifacts/{case}/tube.npz",
         certificate="artifacts/{case}/certificate.json",
     output:
         onnx="artifacts/{case}/verified.onnx",

@@ -1,0 +1,96 @@
+"""Start-up: a stage imports only what it uses (issue 11, item 5).
+
+Each stage runs in a fresh interpreter (a subprocess), which then reports the heavy modules it
+loaded: verify, export, simulate and inspect read the torch-free tube.npz and never import
+torch; verify does not import onnx either.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from pinstt.cli import main
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE = "stlfrag-2"
+HEAVY = ("torch", "onnx", "onnxruntime", "matplotlib", "highspy")
+
+#: run ``pinstt ARGV`` in this fresh interpreter, then print the exit code and heavy modules
+PROBE = """
+import json, sys
+from pinstt.cli import main
+code = main(sys.argv[1:])
+print(json.dumps({"code": code, "loaded": sorted(m for m in %r if m in sys.modules)}))
+""" % (HEAVY,)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """specs/ and every artifact of stlfrag-2, made in this process."""
+    root = tmp_path_factory.mktemp("startup")
+    shutil.copytree(ROOT / "specs", root / "specs")
+    old = os.getcwd()
+    os.chdir(root)
+    try:
+        a, case = f"artifacts/{CASE}", f"specs/{CASE}.yaml"
+        for argv in (["sample", "--case", case, "-o", f"{a}/collocation.npz"],
+                     ["train", "--case", case, "--collocation", f"{a}/collocation.npz",
+                      "-o", f"{a}/tube.npz", "--quiet"],
+                     ["verify", "--case", case, "--tube", f"{a}/tube.npz",
+                      "-o", f"{a}/certificate.json"],
+                     ["export", "--tube", f"{a}/tube.npz", "--certificate",
+                      f"{a}/certificate.json", "-o", f"{a}/verified.onnx"]):
+            assert main(argv) == 0, argv
+        yield root
+    finally:
+        os.chdir(old)
+
+
+def loaded(root: Path, argv: list[str]) -> list[str]:
+    """The heavy modules a fresh ``pinstt ARGV`` process imported (it must succeed)."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    run = subprocess.run([sys.executable, "-c", PROBE, *argv], cwd=root, env=env,
+                         capture_output=True, text=True, timeout=300)
+    report = json.loads(run.stdout.strip().splitlines()[-1])
+    assert report["code"] == 0, run.stdout + run.stderr
+    return report["loaded"]
+
+
+def test_verify_imports_neither_torch_nor_onnx(built: Path) -> None:
+    got = loaded(built, ["verify", "--case", f"specs/{CASE}.yaml", "--tube",
+                         f"artifacts/{CASE}/tube.npz", "-o", "out/certificate.json"])
+    assert "torch" not in got and "onnx" not in got and "onnxruntime" not in got, got
+
+
+def test_export_does_not_import_torch(built: Path) -> None:
+    a = f"artifacts/{CASE}"
+    got = loaded(built, ["export", "--tube", f"{a}/tube.npz", "--certificate",
+                         f"{a}/certificate.json", "-o", "out/verified.onnx"])
+    assert "torch" not in got and "onnx" in got, got  # it does build the ONNX graph
+
+
+def test_simulate_does_not_import_torch(built: Path) -> None:
+    got = loaded(built, ["simulate", "--case", f"specs/{CASE}.yaml", "--tube",
+                         f"artifacts/{CASE}/verified.onnx", "-o", "out/sim/nominal.mcap"])
+    assert "torch" not in got and "onnxruntime" in got, got
+
+
+def test_inspect_of_a_tube_imports_nothing_heavy(built: Path) -> None:
+    assert loaded(built, ["inspect", f"artifacts/{CASE}/tube.npz"]) == []
+
+
+def test_the_probe_sees_torch_where_it_is_used(built: Path) -> None:
+    """The probe itself works: training does import torch."""
+    got = loaded(built, ["train", "--case", f"specs/{CASE}.yaml", "--collocation",
+                         f"artifacts/{CASE}/collocation.npz", "-o", "out/tube.npz", "--quiet"])
+    assert "torch" in got
