@@ -29,6 +29,7 @@ from pinstt.stl.tube_bounds import tube_robustness
 from pinstt.tube.collocation import Collocation, unit_sphere
 from pinstt.tube.goals import training_goals
 from pinstt.tube.network import TubeNet
+from pinstt.tube.optim import Adam, ReduceOnPlateau
 from pinstt.tube.task import initial_state, theorem_lipschitz  # noqa: F401 - re-exported
 from pinstt.tube.soft import SoftTorchOps
 
@@ -271,10 +272,10 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     objective = TubeObjective(spec, case, coll, dtype)
     lip = objective.lipschitz
     weights = {"start_velocity": 1.0, **settings["weights"]}
-    opt = torch.optim.Adam(net.parameters(), lr=float(settings["learning_rate"]))
+    opt = Adam(net.parameters(), lr=float(settings["learning_rate"]))
     # halve the step when the exact loss plateaus: hinges then settle at exactly zero
-    plateau = torch.optim.lr_scheduler.ReduceLROnPlateau(
-        opt, factor=0.5, patience=max(1, int(settings["patience"]) // 5), threshold=1e-3)
+    plateau = ReduceOnPlateau(opt, factor=0.5, patience=max(1, int(settings["patience"]) // 5),
+                              threshold=1e-3)
     # soft_temperature is relative to the workspace size: gaps between sub-formulas are
     # metres apart, and log-sum-exp only mixes terms within a few temperatures of each other
     temperature = float(settings["soft_temperature"]) * float(np.max(net.c_scale.numpy()))

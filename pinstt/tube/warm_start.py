@@ -57,6 +57,7 @@ from pinstt.errors import ConfigError
 from pinstt.stl import ir
 from pinstt.tube.collocation import Collocation
 from pinstt.tube.network import TubeNet
+from pinstt.tube.optim import Adam, CosineAnnealing
 
 DEFAULT_EPOCHS = 3000
 
@@ -277,8 +278,8 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
     x0_t = torch.as_tensor(x0, dtype=dtype)
     scale = net.c_scale
     l_c = float(case.tube["L_c"]) * (1.0 - float(case.tube["rate_margin"]))
-    opt = torch.optim.Adam(net.parameters(), lr=lr)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(epochs, 1), eta_min=lr * 0.02)
+    opt = Adam(net.parameters(), lr=lr)
+    sched = CosineAnnealing(opt, max(epochs, 1), eta_min=lr * 0.02)
     # the velocity term compares velocities over a tenth of the horizon, so it weighs about as
     # much as the position term; the radius term is relative; c(0) = x0 (the start condition)
     # weighs ten times the whole path
