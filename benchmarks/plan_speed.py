@@ -37,7 +37,7 @@ def main() -> None:
             result = plan(spec, case, overrides={"time_limit": args.time_limit})
         except PinsttError as exc:
             attempts = getattr(exc, "attempts", [])
-            kind = {3: "infeasible", 5: "timeout"}.get(exc.exit_code, "refused")
+            kind = {3: "infeasible", 6: "no plan"}.get(exc.exit_code, "refused")
             note = str(exc).splitlines()[0][:90] if kind == "refused" else \
                 f"largest tried: {max((a.segments for a in attempts), default=0)} segments"
             print(f"{name:<11} {spec.layout.dim:>3} {kind:<10} {time.perf_counter() - start:>7.2f} "

@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 from pinstt.config import load_case
-from pinstt.errors import InfeasibleError
+from pinstt.errors import InfeasibleError, NoTubeFoundError
 from pinstt.stl import parse_file
 from pinstt.tube.collocation import make_collocation
 from pinstt.tube.train import train
@@ -42,7 +42,7 @@ def run(case_name: str, mode: str, seed: int, sampled_epochs: int) -> tuple[floa
     coll = make_collocation(spec, case.tube, str(case.path))
     try:
         net, _ = train(spec, case, coll, progress=False)
-    except InfeasibleError:
+    except (InfeasibleError, NoTubeFoundError):
         return time.perf_counter() - t0, False, False
     seconds = time.perf_counter() - t0
     stl = next(c for c in verify_tube(net, spec, case).checks if c.name == "stl")

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from pinstt.config import load_case
-from pinstt.errors import InfeasibleError
+from pinstt.errors import InfeasibleError, NoTubeFoundError
 from pinstt.stl import parse_file
 from pinstt.tube.collocation import make_collocation
 from pinstt.tube.export import export_onnx
@@ -46,8 +46,9 @@ def main() -> None:
         t0 = time.perf_counter()
         try:
             net, _ = train(spec, case, coll, progress=False)
-        except InfeasibleError:
-            print(f"{name:<10} training infeasible with the shipped settings")
+        except (InfeasibleError, NoTubeFoundError) as exc:
+            what = "proven infeasible" if isinstance(exc, InfeasibleError) else "found no tube"
+            print(f"{name:<10} training {what} with the shipped settings")
             continue
         t_train = time.perf_counter() - t0
         t0 = time.perf_counter()

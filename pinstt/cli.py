@@ -2,8 +2,9 @@
 
 Exit codes: 0 success, 1 internal error, 2 bad input (spec, config, artifact, trajectory) or an
 output that cannot be written (read-only folder, disk full),
-3 infeasible task (for `pinstt plan`: the encoding is infeasible), 4 certificate failed,
-5 a simulated run broke a proven guarantee, 6 no plan found within the planner's time limit,
+3 task proven infeasible (the reachability bound; never said without a proof), 4 certificate
+failed, 5 a simulated run broke a proven guarantee, 6 no plan found (time limit, or an infeasible
+encoding: no proof), 7 no tube found (training ended with a loss term positive: no proof),
 130 interrupted (SIGINT, Ctrl-C), 143 terminated
 (SIGTERM, e.g. a cancelled Snakemake or cluster job). An interrupted or terminated stage
 leaves no artifact and no temporary file: every write is atomic (pinstt.artifacts.atomic_path).

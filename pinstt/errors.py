@@ -61,9 +61,17 @@ class TrajectoryError(PinsttError, ValueError):
 
 
 class InfeasibleError(PinsttError):
-    """Training stalled above zero: the task cannot be met within the declared limits."""
+    """The task is *proven* infeasible within the declared limits; the message names the proof
+    (the reachability bound, pinstt.tube.reach). Never raised without one."""
 
     exit_code = 3
+
+
+class NoTubeFoundError(PinsttError):
+    """Training ended with a loss term still positive: no tube was found, which proves nothing
+    about the task (the message lists each term, its target and the settings to change)."""
+
+    exit_code = 7
 
 
 class PlanNotFoundError(PinsttError):

@@ -169,12 +169,28 @@ def test_bad_plan_settings_name_the_key(tmp_path: Path) -> None:
         plan(spec, case)
 
 
-def test_unreachable_goal_is_infeasibility_of_the_encoding(tmp_path: Path) -> None:
+def test_unreachable_goal_is_proven_infeasible_by_the_reachability_bound(tmp_path: Path,
+                                                                         monkeypatch) -> None:  # noqa: ANN001
     case, spec = make_case(tmp_path, "signal x, y\nhorizon 4\nregion Far = ball([30, 0], 0.5)\n"
                                      "spec F[0,4] Far\n")
-    with pytest.raises(InfeasibleError, match="not that the task itself is infeasible") as err:
+    monkeypatch.setattr("pinstt.plan.milp.Model.solve", lambda *a, **k: pytest.fail("solved"))
+    with pytest.raises(InfeasibleError, match=r"proof: the reachability bound at "
+                                              r"system\.velocity_limit") as err:
+        plan(spec, case)  # refused before any MILP: 30 m away at sqrt(2) m/s for 4 s
+    assert err.value.exit_code == 3 and "1.414 m/s" in str(err.value)
+
+
+def test_an_infeasible_encoding_is_no_plan_found_not_a_proof(tmp_path: Path) -> None:
+    # two disjoint boxes at once: the reach set touches both, so there is no proof, yet no
+    # path of the encoding can be in both
+    case, spec = make_case(tmp_path, "signal x, y\nhorizon 4\n"
+                                     "region A = corners([1, 0], [1.5, 0.5])\n"
+                                     "region B = corners([1, 1], [1.5, 1.5])\n"
+                                     "spec F[2,4] (A & B)\n")
+    with pytest.raises(PlanNotFoundError, match="not a proof that the task itself is "
+                                                "infeasible") as err:
         plan(spec, case)
-    assert err.value.exit_code == 3 and "segments" in str(err.value)
+    assert err.value.exit_code == 6 and "encoding is infeasible" in str(err.value)
 
 
 def test_a_solver_time_out_is_no_plan_found(tmp_path: Path, monkeypatch) -> None:  # noqa: ANN001

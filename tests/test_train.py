@@ -11,7 +11,7 @@ import torch
 
 from pinstt.cli import main
 from pinstt.config import load_case
-from pinstt.errors import ArtifactError, ConfigError, InfeasibleError
+from pinstt.errors import ArtifactError, ConfigError, InfeasibleError, NoTubeFoundError
 from pinstt.stl import parse, parse_file
 from pinstt.stl.tube_bounds import tube_robustness
 from pinstt.tube.bounds import evaluate
@@ -19,7 +19,7 @@ from pinstt.tube.certificate import weights_sha256
 from pinstt.tube.collocation import make_collocation, read_collocation
 from pinstt.tube.goals import training_goals
 from pinstt.tube.store import load_tube, save_tube
-from pinstt.tube.train import train
+from pinstt.tube.train import TubeObjective, no_tube_message, train
 
 FAR_SPEC = """signal x, y
 horizon 2
@@ -100,19 +100,52 @@ def test_infeasible_task_exits_3_with_the_message_and_no_file(case_copy, tmp_pat
     code = main(["train", "--case", str(yml), "--collocation", str(coll), "-o", str(tube), "--quiet"])
     err = capsys.readouterr().err
     assert code == 3
-    assert "specification cannot be achieved within the declared limits" in err
+    assert "infeasible: specification cannot be achieved within the declared limits" in err
+    assert "proof: the reachability bound" in err
     assert "moves at most L_c + L_r = 0.6 m/s" in err  # refused before training starts
     assert not tube.exists()
     assert not list(tmp_path.glob(".tube.npz*"))
 
 
-def test_task_infeasible_only_in_combination_stalls_and_exits_3(case_copy) -> None:
+def test_a_stalled_loss_is_no_tube_found_exit_7_not_infeasible(case_copy, tmp_path,
+                                                               capsys) -> None:
+    """Two disjoint regions at once: the reachability bound proves nothing, training stalls."""
     yml = case_copy("conflict", yaml_text=(Path(__file__).parents[1] / "specs/stlfrag-2.yaml")
                     .read_text().replace("stlfrag-2.stl", "conflict.stl"), stl_text=CONFLICT_SPEC)
-    with pytest.raises(InfeasibleError, match="short by") as info:
+    with pytest.raises(NoTubeFoundError, match="no tube found") as info:
         _train(yml)
+    assert info.value.exit_code == 7 and not isinstance(info.value, InfeasibleError)
     assert info.value.report.epochs < 2000  # type: ignore[attr-defined]
     assert info.value.report.terms["robustness"] > 0  # type: ignore[attr-defined]
+    text = str(info.value)
+    assert "robustness = " in text and "must reach delta = 0.01 m" in text  # its target
+    assert "change tube.delta" in text and "not a proof that the task is infeasible" in text
+    coll, tube = tmp_path / "coll.npz", tmp_path / "tube.npz"
+    assert main(["sample", "--case", str(yml), "-o", str(coll)]) == 0
+    code = main(["train", "--case", str(yml), "--collocation", str(coll), "-o", str(tube),
+                 "--quiet", "--log", str(tmp_path / "train.mcap")])
+    assert code == 7 and not tube.exists()
+    assert "pinstt train: no tube found" in capsys.readouterr().err
+    from pinstt.sim.mcap_log import read_metadata
+
+    assert read_metadata(tmp_path / "train.mcap")["outcome"] == "no tube found"
+
+
+def test_no_tube_message_names_each_target_and_setting(case_copy) -> None:
+    """Each term is reported against the target training held it to, not the declared limit."""
+    case = load_case(case_copy("stlfrag-2"))
+    spec = parse_file(case.spec_path)
+    coll = make_collocation(spec, case.tube, str(case.path))
+    obj = TubeObjective(spec, case, coll, torch.float64)
+    keep = 1 - case.tube["rate_margin"]
+    terms = {"radius": 0.0, "robustness": 0.0, "speed": 0.002, "radius_rate": 0.0007, "start": 0.0}
+    text = no_tube_message(terms, 0.05, obj, 900, "the loss stopped improving")
+    assert "900 epochs (the loss stopped improving) with 2 loss term(s)" in text
+    assert (f"(1 - rate_margin)·L_r = {keep:g}·{case.tube['L_r']:g} = "
+            f"{keep * case.tube['L_r']:.4g} m/s (mean excess 0.0007)") in text
+    assert f"(1 - rate_margin)·L_c = {keep:g}·{case.tube['L_c']:g}" in text
+    assert "change tube.L_r, tube.rate_margin" in text and "change tube.L_c" in text
+    assert "robustness =" not in text  # only the positive terms are listed
 
 
 def test_goal_splitting_drops_the_start_premise() -> None:

@@ -211,7 +211,8 @@ def test_infeasible_task_fails_with_a_message_and_no_tube(tmp_path: Path) -> Non
     (workdir / "specs" / "far.yaml").write_text(INFEASIBLE_SETTINGS)
     run = snakemake(workdir, "artifacts/far/verified.onnx")
     assert run.returncode != 0
-    assert "pinstt train: specification cannot be achieved within the declared limits" in run.stdout
+    assert ("pinstt train: infeasible: specification cannot be achieved within the declared "
+            "limits (proof: the reachability bound)") in run.stdout
     assert "returned non-zero exit status 3" in run.stdout
     assert "Error in rule train" in run.stdout
     art = workdir / "artifacts" / "far"

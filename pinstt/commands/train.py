@@ -12,7 +12,7 @@ from pinstt.artifacts import make_meta
 from pinstt.commands.common import (add_case_argument, case_inputs, check_outputs, check_upstream,
                                     load_case_and_spec)
 from pinstt.config import CaseConfig
-from pinstt.errors import ArtifactError, InfeasibleError
+from pinstt.errors import ArtifactError, InfeasibleError, NoTubeFoundError
 from pinstt.stl.ir import Spec
 from pinstt.tube.collocation import Collocation, read_collocation
 from pinstt.tube.store import save_tube
@@ -69,11 +69,12 @@ def run(args: argparse.Namespace) -> int:
     seed = int(case.training["seed"])
     try:
         net, report = train(spec, case, coll, progress=not args.quiet, plan=args.plan)
-    except InfeasibleError as exc:
+    except (InfeasibleError, NoTubeFoundError) as exc:
         report = getattr(exc, "report", None)
-        if report is not None:
+        if report is not None:  # the log of a failed run stays for review
+            outcome = "infeasible" if isinstance(exc, InfeasibleError) else "no tube found"
             meta = make_meta("log", {**inputs, "collocation": args.collocation}, seed=seed,
-                             stage="train", outcome="infeasible")
+                             stage="train", outcome=outcome)
             write_training_log(log_path, report, meta)
         raise
     meta = make_meta("tube", {**inputs, "collocation": args.collocation}, seed=seed,

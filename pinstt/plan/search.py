@@ -1,6 +1,10 @@
 """The planner: try segment counts and robustness floors within a time budget, check the result.
 
-A plan is returned only if pinstt's own robustness of the sampled, timed plan is positive.
+A plan is returned only if pinstt's own robustness of the sampled, timed plan is positive. The
+task is reported infeasible (exit 3) only with a proof: the reachability bound at the robot's
+velocity limit (:func:`refuse_if_unreachable`). An encoding HiGHS proves infeasible is not one
+(it restricts the paths: rest at every knot, few segments, polytopes), so it is "no plan found"
+(exit 6), as a time-out is.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from pinstt.plan.problem import (check_step, default_floor, flat_limit, initial_
 from pinstt.plan.settings import plan_settings
 from pinstt.stl import ir
 from pinstt.stl.semantics import robustness
+from pinstt.tube.reach import reach_upper_bound
 
 #: the lower floor (a fraction of the default or declared one) tried at the largest counts
 LOW_FLOOR = 0.25
@@ -92,6 +97,27 @@ def check(spec: ir.Spec, problem: Problem, times: np.ndarray, points: np.ndarray
     return t, x, v, float(robustness(spec, x, dt))
 
 
+def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, dt: float) -> None:
+    """Raise InfeasibleError (a proof) when no signal within the robot's velocity limit can
+    satisfy the task: each agent's speed is at most the 2-norm of its per-axis limits, so it
+    stays within that speed times t of x0 (:mod:`pinstt.tube.reach`)."""
+    if case.system["model"] == "franka":  # its velocity limit is in joint space, not the signal's
+        return
+    layout = spec.layout
+    vmax = flat_limit(case.system.get("velocity_limit"), layout, "system.velocity_limit", case)
+    speeds = np.linalg.norm(vmax.reshape(layout.n_agents, layout.agent_dim), axis=1)
+    t = np.arange(int(round(spec.horizon / dt)) + 1) * dt
+    best = reach_upper_bound(spec, initial_point(spec, case), speeds, t, dt)
+    if best >= 0:
+        return
+    raise InfeasibleError(
+        "infeasible: specification cannot be achieved within the declared limits (proof: the "
+        "reachability bound at system.velocity_limit): no signal that starts at the initial "
+        f"state and whose agents move at most {float(speeds.max()):.4g} m/s can satisfy it (its "
+        f"robustness is at most {best:+.4f}). Move the targets, widen the time windows, or raise "
+        "system.velocity_limit.")
+
+
 def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = None,
          progress: Callable[[str], None] | None = None) -> PlanResult:
     """Find a plan for ``spec`` under ``case``'s limits, or raise (see the module doc)."""
@@ -100,6 +126,7 @@ def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = 
     limit = float(settings["time_limit"])
     floor0 = float(settings["robustness_floor"] or default_floor(spec))
     dt = check_step(spec)
+    refuse_if_unreachable(spec, case, dt)
     attempts: list[Attempt] = []
     timed_out = False
     for segments, step in schedule(settings["segments"]):
@@ -138,12 +165,13 @@ def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = 
     tried = ", ".join(f"{a.segments} segments at floor {a.floor:.3g}: {a.status}" for a in attempts)
     if not timed_out and attempts and all(a.status == "infeasible" for a in attempts):
         most = max(a.segments for a in attempts)
-        error = InfeasibleError(
-            f"the planner's encoding is infeasible with every segment count tried (up to {most} "
-            f"segments, robustness floor down to {min(a.floor for a in attempts):.3g}); HiGHS "
-            "proved it for this encoding (rest at every knot, per-axis limits, polytope "
-            "approximations), not that the task itself is infeasible. Try more plan.segments, "
-            "a lower plan.robustness_floor, or give training.warm_start waypoints")
+        error = PlanNotFoundError(
+            f"no plan found: the planner's encoding is infeasible with every segment count tried "
+            f"(up to {most} segments, robustness floor down to "
+            f"{min(a.floor for a in attempts):.3g}); HiGHS proved it for this encoding (rest at "
+            "every knot, per-axis limits, polytope approximations), which is not a proof that "
+            "the task itself is infeasible. Try more plan.segments, a lower "
+            "plan.robustness_floor, or give training.warm_start waypoints")
     else:
         error = PlanNotFoundError(f"no plan found within {limit:g} s ({elapsed:.1f} s spent; "
                                   f"tried {tried or 'nothing'}); raise plan.time_limit, change "

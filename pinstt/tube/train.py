@@ -5,8 +5,10 @@ of the tube inflated exactly as the verifier inflates it, or the paper's sampled
 the margin eta_hat = -L eps), L3 ``||dc/dt|| <= L_c``, L4 ``|dr/dt| <= L_r`` (analytic
 derivatives), and the start condition ``||x0 - c(0)|| <= r(0) - margin``. Early epochs use a
 smooth (log-sum-exp) robustness whose temperature decays to zero, so every part of the task
-pulls on the tube; training stops as soon as every hinge of the exact loss is zero. When the
-loss stalls above zero the task is declared infeasible (InfeasibleError, exit 3).
+pulls on the tube; training stops as soon as every hinge of the exact loss is zero. A task is
+declared infeasible (InfeasibleError, exit 3) only with a proof, the reachability bound checked
+before training; a loss that stalls above zero is "no tube found" (NoTubeFoundError, exit 7),
+with each remaining term, the target it was held to and the settings to change.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 import torch
 
 from pinstt.config import CaseConfig
-from pinstt.errors import ConfigError, InfeasibleError
+from pinstt.errors import ConfigError, InfeasibleError, NoTubeFoundError
 from pinstt.stl import ir
 from pinstt.stl.backend import TorchOps
 from pinstt.stl.semantics import robustness
@@ -30,6 +32,7 @@ from pinstt.tube.collocation import Collocation, unit_sphere
 from pinstt.tube.goals import training_goals
 from pinstt.tube.network import TubeNet
 from pinstt.tube.optim import Adam, ReduceOnPlateau
+from pinstt.tube.reach import reach_upper_bound
 from pinstt.tube.task import initial_state, theorem_lipschitz  # noqa: F401 - re-exported
 from pinstt.tube.soft import SoftTorchOps
 
@@ -228,28 +231,24 @@ def reachability_bound(spec: ir.Spec, case: CaseConfig, coll: Collocation) -> fl
     Any tube that contains x0 at t = 0 and moves within the rate limits contains a signal
     staying in ``B(x0, (L_c + L_r) t)`` (its point nearest x0), and that signal must satisfy
     the task. So if even the best signal of that reach set cannot (upper bound < 0), the task is
-    infeasible at the declared limits, and training need not start. Balls are inflated over each
-    grid cell so the grid value bounds continuous time.
+    infeasible at the declared limits, and training need not start (:mod:`pinstt.tube.reach`).
     """
     rate = float(case.tube["L_c"]) + float(case.tube["L_r"])
-    x0 = initial_state(spec, case)
-    c = np.broadcast_to(x0, (coll.t.size, x0.size))
-    reach = rate * coll.t + rate * coll.spacing / 2
-    r = np.repeat(reach[:, None], spec.layout.n_agents, axis=1)
-    return float(tube_robustness(spec, c, r, coll.spacing).hi)
+    return reach_upper_bound(spec, initial_state(spec, case), rate, coll.t, coll.spacing)
 
 
 def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, coll: Collocation) -> None:
-    """Raise InfeasibleError at once when :func:`reachability_bound` is negative."""
+    """Raise InfeasibleError (a proof) at once when :func:`reachability_bound` is negative."""
     best_possible = reachability_bound(spec, case, coll)
     if best_possible >= 0:
         return
     rate = float(case.tube["L_c"]) + float(case.tube["L_r"])
     error = InfeasibleError(
-        "specification cannot be achieved within the declared limits: no signal that starts "
-        f"at the initial state and moves at most L_c + L_r = {rate:g} m/s can satisfy it (its "
-        f"robustness is at most {best_possible:+.4f}). Move the targets, widen the time "
-        "windows, or raise tube.L_c / tube.L_r (and the robot limits they rest on).")
+        "infeasible: specification cannot be achieved within the declared limits (proof: the "
+        "reachability bound): no signal that starts at the initial state and moves at most "
+        f"L_c + L_r = {rate:g} m/s can satisfy it (its robustness is at most "
+        f"{best_possible:+.4f}). Move the targets, widen the time windows, or raise tube.L_c / "
+        "tube.L_r (and the robot limits they rest on).")
     error.report = TrainReport(0, 0.0, {}, best_possible, 0.0, 0.0,  # type: ignore[attr-defined]
                                [{"epoch": 0, "reachability_upper_bound": best_possible}])
     raise error
@@ -257,7 +256,8 @@ def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, coll: Collocation) ->
 
 def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool = True,
           stream: Any = sys.stderr, plan: Any = None) -> tuple[TubeNet, TrainReport]:
-    """Train a tube for ``spec``; raise InfeasibleError when the loss stalls above zero."""
+    """Train a tube for ``spec``. InfeasibleError only with a proof (the reachability bound,
+    before training); NoTubeFoundError when training ends with a loss term still positive."""
     settings = case.training
     refuse_if_unreachable(spec, case, coll)
     torch.set_num_threads(int(settings["threads"]))
@@ -283,6 +283,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     best, stall, history, snapshots = math.inf, 0, [], []
     max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])
     epoch = 0
+    stopped = f"training.max_epochs = {max_epochs} was reached"
     exact_terms: dict[str, float] = {}
     rho_exact = -math.inf
     for epoch in range(1, max_epochs + 1):
@@ -319,6 +320,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         elif not soft:
             stall += 1
             if stall >= patience:
+                stopped = "the loss stopped improving"
                 break
         loss.backward()
         opt.step()
@@ -330,8 +332,8 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     report = TrainReport(epoch, seconds, exact_terms, rho_exact, objective.eta_hat, lip, history,
                          snapshots)
     if any(v > 0 for v in exact_terms.values()):
-        worst = max(exact_terms, key=lambda k: float(weights[k]) * exact_terms[k])
-        error = InfeasibleError(_infeasible_message(worst, exact_terms, rho_exact, objective, epoch))
+        error = NoTubeFoundError(no_tube_message(exact_terms, rho_exact, objective, epoch,
+                                                 stopped))
         error.report = report  # type: ignore[attr-defined]
         raise error
     return net, report
@@ -349,21 +351,52 @@ def _snapshot(net: TubeNet, epoch: int, points: int = 101) -> dict[str, Any]:
     return {"epoch": epoch, "t": t.tolist(), "c": c.tolist(), "r": r.tolist()}
 
 
-def _infeasible_message(worst: str, terms: dict[str, float], rho: float, obj: TubeObjective,
-                        epochs: int) -> str:
-    detail = {
-        "robustness": f"the tube's worst-case robustness stays at {rho:+.4f}, below the required "
-                      f"{obj.delta - obj.eta_hat:+.4f} (short by {terms['robustness']:.4f})",
-        "speed": f"the centre speed exceeds L_c = {obj.l_c:g} (mean excess {terms['speed']:.4f} m/s)",
-        "radius_rate": f"|dr/dt| exceeds L_r = {obj.l_r:g} (mean excess {terms['radius_rate']:.4f})",
-        "start": f"the initial state is not inside the tube at t = 0 by {terms['start']:.4f}",
-        "radius": f"the radius leaves its bounds (mean excess {terms['radius']:.4f})",
-        "start_velocity": f"the tube's initial velocity is not within p_v / 2 of the robot's "
-                          f"(excess {terms.get('start_velocity', 0.0):.4f} m/s; widen controller.p_v)",
+def term_targets(obj: TubeObjective, terms: dict[str, float], rho: float) -> dict[str, str]:
+    """For each loss term: what it measures against the target training held it to."""
+    keep = 1.0 - float(obj.case.tube["rate_margin"])
+    targets = {
+        "robustness": f"the worst-case robustness lower bound {rho:+.4g} must reach delta"
+                      f"{' - eta_hat' if obj.eta_hat else ''} = {obj.delta - obj.eta_hat:.4g} m "
+                      f"(short by {terms.get('robustness', 0.0):.4g} in all)",
+        "speed": f"||dc/dt|| must stay within (1 - rate_margin)·L_c = {keep:g}·{obj.l_c:g} = "
+                 f"{obj.speed_limit:.4g} m/s (mean excess {terms.get('speed', 0.0):.3g} m/s)",
+        "radius_rate": f"|dr/dt| must stay within (1 - rate_margin)·L_r = {keep:g}·{obj.l_r:g} = "
+                       f"{obj.rate_limit:.4g} m/s (mean excess {terms.get('radius_rate', 0.0):.3g})",
+        "radius": f"r must stay within [r_min, r_max] = [{obj.r_min:g}, "
+                  f"{'none' if obj.r_max is None else f'{float(obj.r_max):g}'}] m (mean excess "
+                  f"{terms.get('radius', 0.0):.3g} m)",
+        "start": f"||x0 - c(0)|| must be at most {obj.start_fraction:.3g}·r(0) - start_margin "
+                 f"({obj.start_margin:g} m) (short by {terms.get('start', 0.0):.3g} m)",
+        "start_velocity": "the tube's initial reference velocity must be within p_v/2 = "
+                          + (f"{obj.start_velocity[2].tolist()}" if obj.start_velocity else "-")
+                          + f" m/s of the robot's (excess {terms.get('start_velocity', 0.0):.3g})",
     }
+    return {k: targets[k] for k in terms if k in targets}
+
+
+#: the settings that change what each term asks of the tube, or how hard training tries
+TERM_SETTINGS = {
+    "robustness": "tube.delta, tube.r_min, training.warm_start (plan or waypoints), "
+                  "training.learning_rate / soft_temperature",
+    "speed": "tube.L_c (within the robot's velocity limit), tube.rate_margin",
+    "radius_rate": "tube.L_r, tube.rate_margin",
+    "radius": "tube.r_min, tube.r_max",
+    "start": "tube.start_margin, system.initial_state"
+             ", controller.kappa (the feedforward law allows e_x(0) <= 1/kappa)",
+    "start_velocity": "controller.p_v, system.initial_velocity",
+}
+
+
+def no_tube_message(terms: dict[str, float], rho: float, obj: TubeObjective, epochs: int,
+                    stopped: str) -> str:
+    """The 'no tube found' message: each positive term, its target, the settings to change."""
     positive = sorted((k for k, v in terms.items() if v > 0), key=lambda k: -terms[k])
-    others = [detail[k] for k in positive if k != worst]
-    also = f"; also {'; '.join(others)}" if others else ""
-    return (f"specification cannot be achieved within the declared limits: {detail[worst]}{also}. "
-            f"The loss stopped improving after {epochs} epochs (term '{worst}' stays positive). "
-            "Relax the task or raise the limits (tube.L_c, tube.L_r), or give training more epochs.")
+    targets = term_targets(obj, terms, rho)
+    lines = [f"  {k} = {terms[k]:.3g}: {targets.get(k, 'positive')}; change {TERM_SETTINGS.get(k, '-')}"
+             for k in positive]
+    return ("no tube found: training ended after {} epochs ({}) with {} loss term(s) still "
+            "positive:\n{}\nThis is not a proof that the task is infeasible: the one proof pinstt "
+            "has, the reachability bound, does not exclude it. Change the settings named "
+            "above, or let training try longer (training.max_epochs, training.patience) or start "
+            "from a plan (training.warm_start: plan).").format(epochs, stopped, len(positive),
+                                                              "\n".join(lines))
