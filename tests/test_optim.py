@@ -24,7 +24,7 @@ def _loss(net: torch.nn.Module, x: torch.Tensor) -> torch.Tensor:
 def test_adam_with_plateau_matches_torch_bit_for_bit(dtype: torch.dtype) -> None:
     ours, x = _problem(dtype)
     ref, _ = _problem(dtype)
-    opt, sched = Adam(ours.parameters(), lr=0.05), None
+    opt = Adam(ours.parameters(), lr=0.05)
     sched = ReduceOnPlateau(opt, factor=0.5, patience=2, threshold=1e-3)
     t_opt = torch.optim.Adam(ref.parameters(), lr=0.05)
     t_sched = torch.optim.lr_scheduler.ReduceLROnPlateau(t_opt, factor=0.5, patience=2,
@@ -34,8 +34,9 @@ def test_adam_with_plateau_matches_torch_bit_for_bit(dtype: torch.dtype) -> None
             o.zero_grad(set_to_none=True)
             _loss(net, x).backward()
             o.step()
-        sched.step(float(_loss(ours, x)))
-        t_sched.step(float(_loss(ref, x)))
+        with torch.no_grad():
+            sched.step(float(_loss(ours, x)))
+            t_sched.step(float(_loss(ref, x)))
         assert opt.lr == t_opt.param_groups[0]["lr"]
     assert opt.lr < 0.05  # the plateau schedule did act
     for a, b in zip(ours.parameters(), ref.parameters()):
