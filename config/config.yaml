@@ -10,5 +10,6 @@ cases:
   - omnibot
   - formation
   - franka
-# extra arguments for `pinstt train` (e.g. "--quiet")
-train_args: "--quiet"
+# extra arguments for `pinstt train` (e.g. "--quiet": without it the log gets a plain progress
+# line every few seconds and one at the end)
+train_args: ""

@@ -5,6 +5,7 @@ and respect the limits it claims."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,8 @@ from pinstt.commands.common import load_case_and_spec
 from pinstt.errors import ConfigError, InfeasibleError, PlanNotFoundError, SpecError
 from pinstt.plan import geometry, timing
 from pinstt.plan.milp import Solution
-from pinstt.plan.search import plan
+from pinstt.plan.search import plan, schedule
+from pinstt.plan.settings import plan_settings
 from pinstt.plan.store import read_plan
 from pinstt.stl import ir
 from pinstt.stl.semantics import predicate_values, robustness
@@ -232,3 +234,12 @@ def test_warm_start_plan_needs_the_plan(tmp_path: Path) -> None:
     assert plan_radius(0.2, {"r_min": 0.05}) == pytest.approx(0.1)
     assert plan_radius(0.02, {"r_min": 0.05}) == pytest.approx(0.06)
     assert plan_radius(0.2, {"r_min": 0.05, "r_max": 0.08}) == pytest.approx(0.072)
+
+
+def test_cli_reports_each_solve_as_a_progress_line(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    make_case(tmp_path, REACH_AVOID)
+    assert main(["plan", "--case", str(tmp_path / "task.yaml"), "-o", str(tmp_path / "p.npz")]) == 0
+    err = capsys.readouterr().err
+    tries = len(schedule(plan_settings(load_case_and_spec(tmp_path / "task.yaml")[0])["segments"]))
+    assert re.search(rf"^plan: 1/{tries} solves \(\d+ %\), [\d.]+ s, ETA \d+ s; \d+ segments, "
+                     r"floor [\d.e-]+: \w+", err, re.M), err

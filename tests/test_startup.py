@@ -94,3 +94,21 @@ def test_the_probe_sees_torch_where_it_is_used(built: Path) -> None:
     got = loaded(built, ["train", "--case", f"specs/{CASE}.yaml", "--collocation",
                          f"artifacts/{CASE}/collocation.npz", "-o", "out/tube.npz", "--quiet"])
     assert "torch" in got
+
+
+def test_verify_and_simulate_rollouts_report_progress_in_a_log(built: Path, capsys) -> None:  # noqa: ANN001
+    """Plain progress lines on a non-terminal stderr: checks of verify, steps of the rollouts."""
+    import re
+
+    a = f"artifacts/{CASE}"
+    assert main(["verify", "--case", f"specs/{CASE}.yaml", "--tube", f"{a}/tube.npz",
+                 "-o", "out/c.json"]) == 0
+    assert re.search(r"^verify: \d+ checks, [\d.]+ s; (tube|tracking) \w+ (ok|FAILED)$",
+                     capsys.readouterr().err, re.M)
+    assert main(["simulate", "--case", f"specs/{CASE}.yaml", "--tube", f"{a}/verified.onnx",
+                 "-o", "out/sim/n.mcap", "--rollouts", "3"]) == 0
+    err = capsys.readouterr().err
+    assert re.search(r"^simulate 3 rollouts: (\d+)/\1 steps \(100 %\)", err, re.M), err
+    assert main(["simulate", "--case", f"specs/{CASE}.yaml", "--tube", f"{a}/verified.onnx",
+                 "-o", "out/sim/q.mcap", "--rollouts", "3", "--quiet"]) == 0
+    assert "steps (" not in capsys.readouterr().err

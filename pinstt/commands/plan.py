@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -52,9 +51,16 @@ def run(args: argparse.Namespace) -> int:
                  "robustness_floor": args.floor}
     log_path = args.log or args.output.with_suffix(".mcap")
     inputs = case_inputs(case)
-    say = None if args.quiet else (lambda line: print(f"  {line}", file=sys.stderr))
+    from pinstt.plan.search import schedule
+    from pinstt.plan.settings import plan_settings
+    from pinstt.progress import Progress
+
+    tries = len(schedule(plan_settings(case, overrides)["segments"]))
+    # a line per solve in a log (every=0), a bar over the segment counts on a terminal
+    bar = Progress(tries, "plan", unit="solve", enabled=not args.quiet, every=0.0)
     try:
-        result = plan(spec, case, overrides=overrides, progress=say)
+        with bar:
+            result = plan(spec, case, overrides=overrides, progress=lambda line: bar.update(1, line))
     except PinsttError as exc:
         attempts = getattr(exc, "attempts", None)
         if attempts is not None:

@@ -22,6 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="MCAP log to write; the summary goes beside it as .json")
     parser.add_argument("--rollouts", type=int, help="Monte Carlo rollouts (default: simulation.rollouts)")
     parser.add_argument("--dt", type=float, help="control step in s (default: simulation.dt)")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress of the closed loop (shown for more than one rollout)")
     parser.add_argument("--uncertified", action="store_true",
                         help="run a tube not certified for this case (the log and summary are "
                              "labelled UNCERTIFIED)")
@@ -70,10 +72,17 @@ def run(args: argparse.Namespace) -> int:
     def rho(traj: np.ndarray, step: float) -> float:
         return float(robustness(spec, np.asarray(traj), step))
 
-    result = run_scenario(tube, system_settings(case, spec), case.controller,
-                          case.scenarios[args.scenario], t_final=spec.horizon, dt=dt,
-                          rollouts=rollouts, robustness_fn=rho, regions_for_scene=dict(spec.regions),
-                          lipschitz=(float(case.tube["L_c"]), float(case.tube["L_r"])))
+    from pinstt.progress import Progress
+
+    steps = int(round(spec.horizon / dt)) + 1
+    with Progress(steps, f"simulate {rollouts} rollouts", unit="step",
+                  enabled=rollouts > 1 and not args.quiet) as bar:
+        result = run_scenario(tube, system_settings(case, spec), case.controller,
+                              case.scenarios[args.scenario], t_final=spec.horizon, dt=dt,
+                              rollouts=rollouts, robustness_fn=rho,
+                              regions_for_scene=dict(spec.regions),
+                              lipschitz=(float(case.tube["L_c"]), float(case.tube["L_r"])),
+                              progress=lambda done, total: bar.set(done))
     from pinstt.sim.guarantee import coverage, judge
 
     tracking_proven = tube.certified and tube.tracking_proven

@@ -10,6 +10,8 @@ from pinstt.artifacts import make_meta, sha256_file, write_json
 from pinstt.commands.common import (add_case_argument, case_inputs, check_outputs, check_upstream,
                                     load_case_and_spec)
 from pinstt.errors import CertificateError
+from pinstt.progress import Progress
+from pinstt.tube.checks import watch_checks
 from pinstt.tube.certificate import build_certificate
 from pinstt.tube.store import load_tube
 from pinstt.tube.verify import Verification, verify_tube
@@ -20,6 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tube", required=True, type=Path, help="tube.npz")
     parser.add_argument("-o", "--output", required=True, type=Path, help="certificate.json")
     parser.add_argument("--log", type=Path, help="MCAP verification log (default: beside output)")
+    parser.add_argument("--quiet", action="store_true", help="no progress of the checks")
     parser.add_argument("--require-tracking", action="store_true",
                         help="exit 4 unless the tracking part is proven as well (the tube part "
                              "alone is what a verified.onnx needs)")
@@ -73,7 +76,9 @@ def run(args: argparse.Namespace) -> int:
     net, tube_meta = load_tube(args.tube)
     inputs = case_inputs(case)
     check_upstream(tube_meta, args.tube, inputs)
-    result = verify_tube(net, spec, case)
+    with Progress(None, "verify", unit="check", enabled=not args.quiet) as bar, \
+            watch_checks(lambda c: bar.update(1, f"{c.part} {c.name} {'ok' if c.passed else 'FAILED'}")):
+        result = verify_tube(net, spec, case)
     meta = make_meta("certificate", {**inputs, "tube": args.tube}, seed=tube_meta.get("seed"))
     certificate = build_certificate(result, spec, case, meta, sha256_file(args.tube), net)
     write_json(args.output, certificate)

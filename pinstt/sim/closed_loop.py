@@ -117,10 +117,15 @@ def _stats_us(ns: np.ndarray) -> dict[str, float]:
     return {"median": float(np.median(ns)) * 1e-3, "p99": float(np.percentile(ns, 99)) * 1e-3}
 
 
+#: steps between two progress reports of :func:`simulate`
+PROGRESS_EVERY = 50
+
+
 def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt: float = 0.01,
              *, rollouts: int = 1, robustness_fn: RobustnessFn | None = None,
              keep_rollouts: int | None = None, a_r_bar: Any = None,
-             time_single: bool = True) -> SimulationResult:
+             time_single: bool = True,
+             progress: Callable[[int, int], None] | None = None) -> SimulationResult:
     """Drive ``rollouts`` copies of ``plant`` through ``tube`` with ``controller`` for t_final s.
 
     Parameters
@@ -136,6 +141,7 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
     a_r_bar: declared bound on |dv_r/dt| (reported beside the observed maximum).
     time_single: also time the controller's single-rollout fast path (``controller.single``,
         if it has one) on rollout 0 at every step, and check it agrees with the batched law.
+    progress: ``f(steps done, steps in all)``, called every PROGRESS_EVERY steps and at the end.
     """
     t = time_grid(t_final, dt)
     c, r, dc, dr = evaluate_tube(tube, t)
@@ -207,6 +213,8 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
         prev_vr = out.v_ref
         if k + 1 < n_t:
             plant.step(out.u, dt, float(t[k]), sample)
+        if progress is not None and ((k + 1) % PROGRESS_EVERY == 0 or k + 1 == n_t):
+            progress(k + 1, n_t)
 
     rho = None
     if robustness_fn is not None:

@@ -14,7 +14,7 @@ The case config (``specs/<case>.yaml``) has the sections this module reads::
 from __future__ import annotations
 
 import importlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from pinstt.control import params
@@ -96,7 +96,8 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
                  dt: float = 0.01, rollouts: int = 1, robustness_fn: RobustnessFn | None = None,
                  regions_for_scene: Mapping[str, Any] | None = None, *,
                  lipschitz: tuple[float, float] | None = None,
-                 keep_rollouts: int | None = None) -> SimulationResult:
+                 keep_rollouts: int | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> SimulationResult:
     """Simulate one scenario of a case.
 
     Parameters
@@ -112,6 +113,7 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
     regions_for_scene: ``{name: shape}`` kept on the result for ``write_simulation_log``.
     lipschitz: declared (L_c, L_r) for the feas1 report (default: rates observed on the grid).
     keep_rollouts: rollouts with full per-step records (default all).
+    progress: ``f(steps done, steps in all)``, called as the closed loop advances.
 
     Returns the :class:`SimulationResult`; its summary has a ``feasibility`` entry.
     """
@@ -125,7 +127,7 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
     controller = plant.make_controller(controller_cfg)
     result = simulate(tube, plant, controller, float(t_final), dt, rollouts=rollouts,
                       robustness_fn=robustness_fn, keep_rollouts=keep_rollouts,
-                      a_r_bar=controller_cfg.get("a_r_bar"))
+                      a_r_bar=controller_cfg.get("a_r_bar"), progress=progress)
     result.regions = regions_for_scene
     tube_stats = result.summary["tube"]
     result.summary["feasibility"] = feasibility(

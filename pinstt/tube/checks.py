@@ -2,12 +2,30 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Callable, Iterator
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from typing import Any
 
 #: the certificate's two parts: what the tube satisfies, and what the closed loop does in it
 PARTS = ("tube", "tracking")
+
+#: who is told of each check as it is made (a progress bar), set by :func:`watch_checks`
+_WATCHER: ContextVar[Callable[["CheckResult"], None] | None] = ContextVar("check_watcher",
+                                                                          default=None)
+
+
+@contextlib.contextmanager
+def watch_checks(callback: Callable[["CheckResult"], None]) -> Iterator[None]:
+    """Call ``callback`` with every CheckResult made inside the block (each finished check),
+    so a caller can show progress without the verifier knowing about it."""
+    token = _WATCHER.set(callback)
+    try:
+        yield
+    finally:
+        _WATCHER.reset(token)
 
 
 @dataclass
@@ -23,6 +41,11 @@ class CheckResult:
     worst: dict[str, Any] = field(default_factory=dict)
     detail: dict[str, Any] = field(default_factory=dict)
     part: str = "tube"
+
+    def __post_init__(self) -> None:
+        watcher = _WATCHER.get()
+        if watcher is not None:
+            watcher(self)
 
     def as_json(self) -> dict[str, Any]:
         """JSON form (non-finite numbers as strings; NaN never counts as passed)."""

@@ -24,6 +24,7 @@ import torch
 
 from pinstt.config import CaseConfig
 from pinstt.errors import ConfigError, InfeasibleError, NoTubeFoundError
+from pinstt.progress import Progress
 from pinstt.stl import ir
 from pinstt.stl.backend import TorchOps
 from pinstt.stl.semantics import robustness
@@ -219,12 +220,6 @@ def _start_velocity_target(case: CaseConfig, spec: ir.Spec, dtype: torch.dtype
             torch.as_tensor(p_v / 2, dtype=dtype))
 
 
-def _progress(epoch: int, terms: dict[str, float], rho: float, stream: Any) -> None:
-    parts = " ".join(f"{k}={v:.2e}" for k, v in terms.items())
-    stream.write(f"\r  epoch {epoch:5d}  worst robustness {rho:+.4f}  {parts}   ")
-    stream.flush()
-
-
 def reachability_bound(spec: ir.Spec, case: CaseConfig, coll: Collocation) -> float:
     """An upper bound of the robustness of every signal within (L_c + L_r) t of x0.
 
@@ -286,48 +281,47 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     stopped = f"training.max_epochs = {max_epochs} was reached"
     exact_terms: dict[str, float] = {}
     rho_exact = -math.inf
-    for epoch in range(1, max_epochs + 1):
-        soft = temperature * (decay ** epoch)
-        soft = soft if soft > 1e-3 else 0.0
-        opt.zero_grad(set_to_none=True)
-        terms, rho = objective.terms(net, soft)
-        loss = sum(float(weights[k]) * v for k, v in terms.items())
-        if soft:
-            # the exact loss decides when to stop; during the smooth phase check it only every
-            # few epochs, or when the smooth loss itself is already zero
-            if epoch % EXACT_EVERY and float(loss.detach()) > 0:
-                loss.backward()
-                opt.step()
-                continue
-            with torch.no_grad():
-                exact, rho_e = objective.terms(net, 0.0)
-        else:
-            exact, rho_e = terms, rho
-        exact_terms = {k: float(v.detach()) for k, v in exact.items()}
-        rho_exact = float(rho_e.detach())
-        total = sum(float(weights[k]) * v for k, v in exact_terms.items())
-        history.append({"epoch": epoch, "loss": total, "robustness": rho_exact, **exact_terms})
-        if epoch % SNAPSHOT_EVERY < EXACT_EVERY and (not snapshots or snapshots[-1]["epoch"] < epoch - EXACT_EVERY):
-            snapshots.append(_snapshot(net, epoch))
-        if progress and epoch % 25 < EXACT_EVERY:
-            _progress(epoch, exact_terms, rho_exact, stream)
-        if total == 0.0:
-            break
-        if not soft:
-            plateau.step(total)
-        if total < best * (1 - 1e-3):
-            best, stall = total, 0
-        elif not soft:
-            stall += 1
-            if stall >= patience:
-                stopped = "the loss stopped improving"
+    bar = Progress(max_epochs, "train", unit="epoch", enabled=progress, stream=stream)
+    with bar:  # a bar on a terminal, a plain line every few seconds in a log
+        for epoch in range(1, max_epochs + 1):
+            soft = temperature * (decay ** epoch)
+            soft = soft if soft > 1e-3 else 0.0
+            opt.zero_grad(set_to_none=True)
+            terms, rho = objective.terms(net, soft)
+            loss = sum(float(weights[k]) * v for k, v in terms.items())
+            if soft:
+                # the exact loss decides when to stop; during the smooth phase check it only every
+                # few epochs, or when the smooth loss itself is already zero
+                if epoch % EXACT_EVERY and float(loss.detach()) > 0:
+                    loss.backward()
+                    opt.step()
+                    continue
+                with torch.no_grad():
+                    exact, rho_e = objective.terms(net, 0.0)
+            else:
+                exact, rho_e = terms, rho
+            exact_terms = {k: float(v.detach()) for k, v in exact.items()}
+            rho_exact = float(rho_e.detach())
+            total = sum(float(weights[k]) * v for k, v in exact_terms.items())
+            history.append({"epoch": epoch, "loss": total, "robustness": rho_exact, **exact_terms})
+            if epoch % SNAPSHOT_EVERY < EXACT_EVERY and (not snapshots or snapshots[-1]["epoch"] < epoch - EXACT_EVERY):
+                snapshots.append(_snapshot(net, epoch))
+            bar.set(epoch, f"loss {total:.3g}, worst robustness {rho_exact:+.4f}")
+            if total == 0.0:
                 break
-        loss.backward()
-        opt.step()
+            if not soft:
+                plateau.step(total)
+            if total < best * (1 - 1e-3):
+                best, stall = total, 0
+            elif not soft:
+                stall += 1
+                if stall >= patience:
+                    stopped = "the loss stopped improving"
+                    break
+            loss.backward()
+            opt.step()
+        bar.set(epoch)
     seconds = time.perf_counter() - t0
-    if progress:
-        _progress(epoch, exact_terms, rho_exact, stream)
-        stream.write("\n")
     snapshots.append(_snapshot(net, epoch))
     report = TrainReport(epoch, seconds, exact_terms, rho_exact, objective.eta_hat, lip, history,
                          snapshots)

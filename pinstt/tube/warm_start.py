@@ -54,6 +54,7 @@ import torch
 
 from pinstt.config import CaseConfig
 from pinstt.errors import ConfigError
+from pinstt.progress import Progress
 from pinstt.stl import ir
 from pinstt.tube.collocation import Collocation
 from pinstt.tube.network import TubeNet
@@ -284,24 +285,23 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
     # much as the position term; the radius term is relative; c(0) = x0 (the start condition)
     # weighs ten times the whole path
     v_weight = 0.1 * (spec.horizon / 10) ** 2
-    for epoch in range(1, epochs + 1):
-        opt.zero_grad(set_to_none=True)
-        c, r, dc, _ = net(t)
-        err = (c - goal) / scale
-        speed = torch.sqrt((dc * dc).sum(-1) + 1e-12)
-        loss = ((err * err).sum(-1).mean()
-                + v_weight * (((dc - goal_v) / scale) ** 2).sum(-1).mean()
-                + 1e-2 * ((r - radius) ** 2).mean() / max(radius, 1e-3) ** 2
-                + torch.relu(speed - l_c).mean()
-                + 10.0 * (((c[0] - x0_t) / scale) ** 2).sum())
-        loss.backward()
-        opt.step()
-        sched.step()
-        if stream is not None and epoch % 250 == 0:
-            stream.write(f"\r  warm start {epoch:5d}  fit loss {float(loss.detach()):.3e}   ")
-            stream.flush()
-    if stream is not None:
-        stream.write("\n")
+    with Progress(epochs, "warm start", unit="epoch", enabled=stream is not None,
+                  stream=stream) as bar:
+        for epoch in range(1, epochs + 1):
+            opt.zero_grad(set_to_none=True)
+            c, r, dc, _ = net(t)
+            err = (c - goal) / scale
+            speed = torch.sqrt((dc * dc).sum(-1) + 1e-12)
+            loss = ((err * err).sum(-1).mean()
+                    + v_weight * (((dc - goal_v) / scale) ** 2).sum(-1).mean()
+                    + 1e-2 * ((r - radius) ** 2).mean() / max(radius, 1e-3) ** 2
+                    + torch.relu(speed - l_c).mean()
+                    + 10.0 * (((c[0] - x0_t) / scale) ** 2).sum())
+            loss.backward()
+            opt.step()
+            sched.step()
+            if epoch % 25 == 0 or epoch == epochs:
+                bar.set(epoch, f"fit loss {float(loss.detach()):.3e}")
     with torch.no_grad():
         c, r, dc, _ = net(t)
         report = WarmStartReport(
