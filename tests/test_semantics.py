@@ -209,3 +209,25 @@ def test_bound_not_multiple_of_dt() -> None:
     s = spec1("F[0,0.25] x >= 1", horizon=1)
     with pytest.raises(TrajectoryError, match="interval bound 0.25 s is not a multiple of the sampling"):
         robustness(s, np.zeros((10, 2)), 0.1)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_numpy_windows_equal_brute_force(seed: int) -> None:
+    """The O(N) van Herk windows (no scipy) against the direct min/max of every window."""
+    from pinstt.stl.backend import NumpyOps
+
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        n = int(rng.integers(1, 50))
+        x = rng.normal(size=(int(rng.integers(1, 4)), n))
+        x[rng.random(x.shape) < 0.1] = np.inf  # infinities (e.g. `true`) stay exact
+        a = int(rng.integers(0, 8))
+        b = a + int(rng.integers(0, 30))
+        for window, reduce, fill in ((NumpyOps.window_max, np.max, -np.inf),
+                                     (NumpyOps.window_min, np.min, np.inf)):
+            want = np.full_like(x, fill)
+            for k in range(n):
+                seg = x[:, k + a: k + b + 1]
+                if seg.shape[-1]:
+                    want[:, k] = reduce(seg, axis=-1)
+            assert np.array_equal(window(x, a, b), want)

@@ -1,8 +1,10 @@
 """Array backends for the semantics: the same formulas run on numpy (trajectories,
 certificates) and torch (differentiable training). Time is always the last axis.
 
-Windowed min/max cost O(N) per operator in numpy (``scipy.ndimage`` van Herk/Gil-Werman
-filters) and blocked prefix/suffix cummax (differentiable, O(N), van Herk) in torch.
+Windowed min/max cost O(N) per operator: blocked prefix/suffix running extrema (van
+Herk/Gil-Werman) in numpy, and the same blocked cummax (differentiable) in torch. The numpy one
+is written here rather than taken from ``scipy.ndimage`` so that the stages reading
+trajectories and certificates do not pay scipy's import (about 0.4 s each).
 """
 
 from __future__ import annotations
@@ -11,7 +13,6 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy import ndimage
 
 INF = math.inf
 
@@ -65,21 +66,34 @@ class NumpyOps:
     @staticmethod
     def window_max(x: np.ndarray, a: int, b: int) -> np.ndarray:
         """``out[..., k] = max x[..., k+a .. k+b]`` (samples past the end ignored)."""
-        return NumpyOps._window(x, a, b, ndimage.maximum_filter1d, -INF)
+        return NumpyOps._window(x, a, b, np.maximum, -INF)
 
     @staticmethod
     def window_min(x: np.ndarray, a: int, b: int) -> np.ndarray:
         """``out[..., k] = min x[..., k+a .. k+b]``."""
-        return NumpyOps._window(x, a, b, ndimage.minimum_filter1d, INF)
+        return NumpyOps._window(x, a, b, np.minimum, INF)
 
     @staticmethod
-    def _window(x: np.ndarray, a: int, b: int, filt: Any, fill: float) -> np.ndarray:
+    def _window(x: np.ndarray, a: int, b: int, op: Any, fill: float) -> np.ndarray:
         width = b - a + 1
         if width == 1:
             return NumpyOps.shift(x, a, fill)
-        # size=width with origin=-(width//2) makes the filter look forward: out[k] over [k, k+width-1]
-        y = filt(x, size=width, axis=-1, mode="constant", cval=fill, origin=-(width // 2))
-        return NumpyOps.shift(y, a, fill)
+        return NumpyOps.shift(forward_window(np.asarray(x), width, op, fill), a, fill)
+
+
+def forward_window(x: np.ndarray, width: int, op: Any, fill: float) -> np.ndarray:
+    """``out[..., k] = op-reduce of x[..., k : k + width]`` (``fill`` past the end), in O(N):
+    the signal, padded with ``fill`` to whole blocks of ``width``, gets a running ``op`` from
+    each block's start (g) and from its end (h); the window from k then spans at most two
+    blocks, so it is ``op(h[k], g[k + width - 1])`` (van Herk / Gil-Werman). NaN propagates."""
+    n = x.shape[-1]
+    blocks = -(-(n + width - 1) // width)
+    pad = blocks * width - n
+    xp = np.concatenate([x, np.full(x.shape[:-1] + (pad,), fill, dtype=x.dtype)], axis=-1)
+    tiles = xp.reshape(x.shape[:-1] + (blocks, width))
+    g = op.accumulate(tiles, axis=-1).reshape(xp.shape)
+    h = op.accumulate(tiles[..., ::-1], axis=-1)[..., ::-1].reshape(xp.shape)
+    return op(h[..., :n], g[..., width - 1: width - 1 + n])
 
 
 class TorchOps:
