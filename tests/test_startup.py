@@ -23,7 +23,7 @@ pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = "stlfrag-2"
-HEAVY = ("torch", "onnx", "onnxruntime", "matplotlib", "highspy")
+HEAVY = ("torch", "onnx", "onnxruntime", "matplotlib", "highspy", "scipy")
 
 #: run ``pinstt ARGV`` in this fresh interpreter, then print the exit code and heavy modules
 PROBE = """
@@ -69,7 +69,7 @@ def loaded(root: Path, argv: list[str]) -> list[str]:
 def test_verify_imports_neither_torch_nor_onnx(built: Path) -> None:
     got = loaded(built, ["verify", "--case", f"specs/{CASE}.yaml", "--tube",
                          f"artifacts/{CASE}/tube.npz", "-o", "out/certificate.json"])
-    assert "torch" not in got and "onnx" not in got and "onnxruntime" not in got, got
+    assert not {"torch", "onnx", "onnxruntime", "scipy"} & set(got), got
 
 
 def test_export_does_not_import_torch(built: Path) -> None:
