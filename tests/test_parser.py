@@ -254,3 +254,35 @@ def test_doc_examples_parse() -> None:
     by_text = {format_spec(parse(b)) for b in complete}
     for case in ("quadrotor", "omnibot", "franka"):
         assert format_spec(parse_file(SPECS / f"{case}.stl")) in by_text
+
+
+def test_the_built_parser_is_cached_privately_and_refused_otherwise(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+    """The LALR tables are saved once and loaded by later processes, only from a private file."""
+    import os
+
+    from lark import Lark
+
+    from pinstt.stl import parser_cache
+    from pinstt.stl.parser import GRAMMAR, LARK_OPTIONS
+
+    grammar = tmp_path / "stl.lark"
+    grammar.write_text(GRAMMAR.read_text())
+    loads: list[str] = []
+    real_load = Lark.load
+    monkeypatch.setattr(parser_cache.Lark, "load",
+                        classmethod(lambda cls, f: (loads.append(f.name), real_load(f))[1]))
+    built = parser_cache.load_or_build(grammar, LARK_OPTIONS)
+    cached = parser_cache.cache_file(grammar, grammar.read_text(), LARK_OPTIONS)
+    assert cached.is_file() and not loads and not list(cached.parent.glob(".*.tmp"))
+    again = parser_cache.load_or_build(grammar, LARK_OPTIONS)
+    assert loads == [str(cached)]
+    text = (Path(__file__).parents[1] / "specs" / "quadrotor.stl").read_text()
+    assert again.parse(text) == built.parse(text)
+    os.chmod(cached, 0o666)  # anyone may write it: never unpickled
+    parser_cache.load_or_build(grammar, LARK_OPTIONS)
+    assert loads == [str(cached)]
+    os.chmod(cached, 0o600)
+    cached.write_bytes(b"not a parser")  # damaged: built again, silently
+    assert parser_cache.load_or_build(grammar, LARK_OPTIONS).parse(text) == built.parse(text)
+    grammar.write_text(grammar.read_text() + "\n// changed\n")  # a new grammar: a new file
+    assert parser_cache.cache_file(grammar, grammar.read_text(), LARK_OPTIONS) != cached

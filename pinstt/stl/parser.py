@@ -28,12 +28,17 @@ _OPERATOR_WORDS = {"F": "eventually", "G": "always", "U": "until"}
 _TERMINAL_WORDS = {"$END": "end of file", "NAME": "a name", "NUMBER": "a number", "CMP": "a comparison (>=, <=, >, <)"}
 
 
+#: Lark options of the parser. The basic lexer always lexes `F`, `G`, `U` as operators, so
+#: `region G = ...` is refused with a clear message instead of clashing later in the formula.
+LARK_OPTIONS: dict[str, Any] = {"parser": "lalr", "lexer": "basic", "propagate_positions": True,
+                                "maybe_placeholders": False}
+
+
 @lru_cache(maxsize=1)
 def _lark() -> Lark:
-    # The basic lexer always lexes `F`, `G`, `U` as operators, so `region G = ...` is refused
-    # with a clear message instead of clashing later in the formula.
-    return Lark(GRAMMAR.read_text(), parser="lalr", lexer="basic", propagate_positions=True,
-                maybe_placeholders=False)
+    from pinstt.stl.parser_cache import load_or_build
+
+    return load_or_build(GRAMMAR, LARK_OPTIONS)
 
 
 def caret_context(text: str, line: int | None, column: int | None) -> str | None:
