@@ -1,7 +1,7 @@
 """Progress of a long stage: a tqdm bar with ETA on a terminal, plain periodic lines otherwise.
 
-A Snakemake log (stderr into a file or pipe) gets one plain line at most every ``every``
-seconds and one at the end, never carriage returns or ANSI codes. ``enabled=False`` (a stage's
+A Snakemake log (stderr into a file or pipe) gets a plain line at the first step, then at most
+one every ``every`` seconds, and one at the end; never carriage returns or ANSI codes. ``enabled=False`` (a stage's
 ``--quiet``) prints nothing. tqdm is imported only when a terminal shows the bar.
 """
 
@@ -36,7 +36,7 @@ class Progress:
         self.total, self.desc, self.unit, self.every = total, desc, unit, float(every)
         self.stream = sys.stderr if stream is None else stream
         self.enabled = bool(enabled)
-        self.n, self.note = 0, ""
+        self.n, self.note, self.first = 0, "", True
         self.start = self.last = time.perf_counter()
         self._bar: Any = None
         if self.enabled and _is_terminal(self.stream):
@@ -58,8 +58,8 @@ class Progress:
             self._bar.update(n)
             return
         now = time.perf_counter()
-        if now - self.last >= self.every:
-            self.last = now
+        if self.first or now - self.last >= self.every:  # the first says it has started
+            self.first, self.last = False, now
             self._line(now)
 
     def set(self, n: int, note: str | None = None) -> None:

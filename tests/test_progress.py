@@ -44,8 +44,9 @@ def test_plain_lines_are_periodic() -> None:
     with Progress(1000, "simulate", unit="step", stream=log, every=3600.0) as bar:
         for _ in range(1000):
             bar.update()
-    assert log.getvalue().splitlines() == [log.getvalue().splitlines()[-1]]  # only the final one
-    assert log.getvalue().startswith("simulate: 1000/1000 steps (100 %)")
+    lines = log.getvalue().splitlines()  # the first step, then only the last
+    assert len(lines) == 2 and lines[0].startswith("simulate: 1/1000 steps (0 %)")
+    assert lines[1].startswith("simulate: 1000/1000 steps (100 %)")
 
 
 def test_unknown_total_has_no_eta() -> None:
