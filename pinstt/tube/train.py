@@ -250,10 +250,11 @@ def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, coll: Collocation) ->
 
 
 def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool = True,
-          stream: Any = sys.stderr, plan: Any = None) -> tuple[TubeNet, TrainReport]:
+          stream: Any = None, plan: Any = None) -> tuple[TubeNet, TrainReport]:
     """Train a tube for ``spec``. InfeasibleError only with a proof (the reachability bound,
     before training); NoTubeFoundError when training ends with a loss term still positive."""
     settings = case.training
+    stream = sys.stderr if stream is None else stream  # the stderr of now, not of the import
     refuse_if_unreachable(spec, case, coll)
     torch.set_num_threads(int(settings["threads"]))
     torch.manual_seed(int(settings["seed"]))
