@@ -1,12 +1,11 @@
 # Four-agent formation (paper Sec. 7): omnidirectional robots, v 0.5 m/s, a 1.0 m/s^2 per axis,
 # L_c 0.4, L_r 0.05. The tube is one ball per agent, B(c_i(t), r(t)), sharing the radius.
 #
-# L_c bounds the speed of the whole centre (all eight coordinates), so the four agents moving
-# together go at most 0.2 m/s each: the ~19.4 m route takes ~110 s of the 120 s, hence the
-# small rate_margin. grid_spacing 0.1 keeps the verifier's inflation (L_c + L_r) D / 2 =
+# L_c bounds each agent's own centre speed (proven per agent by the verifier). (Earlier
+# versions bounded the joint 8-D centre speed, 0.2 m/s per agent; the shipped tube was trained
+# to that and still certifies.) grid_spacing 0.1 keeps the verifier's inflation (L_c + L_r) D / 2 =
 # 0.0225 m small: a bearing tolerance of 0.1 rad at 1.2 m (the diamond at scale 0.6) allows
-# an offset ball of only 0.12 m, i.e. ~0.06 m per agent. p_v 0.01 per axis: the certificate's
-# feas1 takes ||p_v|| over all 8 axes (0.028), so 0.5 Psi(1) >= 0.4 + 0.05 + 0.028 holds.
+# an offset ball of only 0.12 m, i.e. ~0.06 m per agent.
 description: Four-agent formation-preserving navigation, paper Sec. 7
 spec: formation.stl
 system:

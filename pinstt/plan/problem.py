@@ -41,15 +41,15 @@ def flat_limit(value: Any, layout: ir.SignalLayout, key: str, case: CaseConfig) 
 def speed_limits(spec: ir.Spec, case: CaseConfig,
                  settings: dict[str, Any]) -> tuple[np.ndarray, float]:
     """Per-axis speed bound of the plan (the robot's limit) and a bound on each agent's 2-norm
-    speed: plan.speed_limit, by default (1 - rate_margin) L_c / sqrt(agents), so that the
-    joint centre speed ||dc/dt|| that the tube is held to stays within (1 - rate_margin) L_c."""
+    speed: plan.speed_limit, by default (1 - rate_margin) L_c, the bound the tube holds each
+    agent's centre speed ||dc_i/dt|| to."""
     vmax = flat_limit(case.system.get("velocity_limit"), spec.layout, "system.velocity_limit",
                       case)
     if settings.get("speed_limit") is not None:
         cap = float(settings["speed_limit"])
     else:
         l_c = float(case.tube["L_c"]) * (1.0 - float(case.tube["rate_margin"]))
-        cap = l_c / math.sqrt(spec.layout.n_agents)
+        cap = l_c
     if spec.layout.agent_dim not in (2, 3):   # no polygon of the norm: per axis, cap / sqrt(n)
         return np.minimum(vmax, cap / math.sqrt(spec.layout.agent_dim)), cap
     return np.minimum(vmax, cap), cap

@@ -86,6 +86,9 @@ class TorchOps:
     """torch implementation (differentiable, any dtype/device)."""
 
     name = "torch"
+    #: tube bounds of ball predicates keep a gradient when balls overlap (training only; the
+    #: certificate evaluates with numpy, which clamps): see pinstt.stl.tube_bounds._gap
+    unclamped_gap = True
 
     def __init__(self) -> None:
         import torch

@@ -18,15 +18,22 @@ from pinstt.stl.semantics import (Bounds, IntervalAlgebra, check_length, evaluat
                                   wrap_angle)
 
 
+def _gap(ops: Any, x: Any) -> Any:
+    """max(0, x), the distance from a ball to a point outside it; unclamped (a looser, still
+    sound upper end) for the training backends, so that a tube ball overlapping a region's
+    centre (two agents too close, an obstacle swallowed) still has a gradient pushing it out."""
+    return x if getattr(ops, "unclamped_gap", False) else ops.relu(x)
+
+
 def shape_bounds(ops: Any, shape: ir.Shape, c: Any, r: Any) -> Bounds:
     """Signed distance range of ``shape`` over balls ``B(c, r)``: c (..., n), r (...)."""
     if isinstance(shape, ir.Ball):
         d = ops.norm(c - ops.asarray(shape.center, c))
-        return Bounds(shape.radius - d - r, shape.radius - ops.relu(d - r))
+        return Bounds(shape.radius - d - r, shape.radius - _gap(ops, d - r))
     if isinstance(shape, ir.Cylinder):
         keep = [i for i in range(3) if i != shape.axis]
         d = ops.norm(c[..., keep] - ops.asarray(shape.center, c))
-        return Bounds(shape.radius - d - r, shape.radius - ops.relu(d - r))
+        return Bounds(shape.radius - d - r, shape.radius - _gap(ops, d - r))
     if isinstance(shape, ir.Box):
         off = ops.abs(c - ops.asarray(shape.center, c))
         half = ops.asarray(shape.half, c)

@@ -349,22 +349,27 @@ class TubeBounds:
     #: optional first-order model dc(t) in a + b u + [-e, e], u in [-1, 1]: (a, b, e), each (K, dim)
     dc_model: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
-    def speed_upper(self) -> np.ndarray:
-        """(K,) upper bound of ``||dc/dt||_2`` per cell.
+    def speed_upper(self, groups: int = 1) -> np.ndarray:
+        """(K,) upper bound of ``||dc/dt||_2`` per cell (of the fastest agent's block of the
+        centre when ``groups`` > 1: each of K agents owns dim / groups axes).
 
         The smaller of the norm of the per-component max |.| and, with the first-order model,
         ``max(||a + b||, ||a - b||) + ||e||`` (the norm of an affine function of u is convex,
         so its maximum over [-1, 1] is at an end); the latter is tight to second order even
         when the components peak at different times.
         """
+        def norm(x: np.ndarray) -> np.ndarray:
+            """(K, groups) norms of each agent's block."""
+            return np.linalg.norm(x.reshape(x.shape[0], groups, -1), axis=2)
+
         m = np.maximum(np.abs(self.dc_lo), np.abs(self.dc_hi))
-        box = np.sqrt(np.sum(m * m, axis=1))
+        box = norm(m)
         if self.dc_model is not None:
             a, b, e = self.dc_model
-            ends = np.maximum(np.linalg.norm(a + b, axis=1), np.linalg.norm(a - b, axis=1))
-            pad = _PAD * (1.0 + np.sum(np.abs(a) + np.abs(b), axis=1))
-            box = np.minimum(box, ends + np.linalg.norm(e, axis=1) + pad)
-        return box * (1.0 + 8.0 * _EPS)
+            ends = np.maximum(norm(a + b), norm(a - b))
+            pad = _PAD * (1.0 + np.sum(np.abs(a) + np.abs(b), axis=1))[:, None]
+            box = np.minimum(box, ends + norm(e) + pad)
+        return np.max(box, axis=1) * (1.0 + 8.0 * _EPS)
 
     def radius_rate_upper(self) -> np.ndarray:
         """(K,) upper bound of ``|dr/dt|`` per cell."""
@@ -515,27 +520,28 @@ class ProofResult:
     cell_bound: np.ndarray = field(repr=False)
 
 
-def _cell_values(check: str, b: TubeBounds) -> np.ndarray:
+def _cell_values(check: str, b: TubeBounds, groups: int = 1) -> np.ndarray:
     """(K,) worst bound of the checked quantity per cell."""
     if check == "speed":
-        return b.speed_upper()
+        return b.speed_upper(groups)
     if check == "radius_rate":
         return b.radius_rate_upper()
     return b.r_lo
 
 
-def _point_values(check: str, p: NetParams, t: np.ndarray) -> np.ndarray:
+def _point_values(check: str, p: NetParams, t: np.ndarray, groups: int = 1) -> np.ndarray:
     """(N,) checked quantity at points (exact float64 network)."""
     _, r, dc, dr = evaluate(p, t)
     if check == "speed":
-        return np.sqrt(np.sum(dc * dc, axis=1))
+        return np.max(np.linalg.norm(dc.reshape(dc.shape[0], groups, -1), axis=2), axis=1)
     if check == "radius_rate":
         return np.abs(dr)
     return r
 
 
 def prove(net: TubeNet | NetParams, check: str, limit: float, t_final: float, *,
-          max_cells: int = 200_000, tol: float = 0.0, initial_cells: int = 64) -> ProofResult:
+          max_cells: int = 200_000, tol: float = 0.0, initial_cells: int = 64,
+          groups: int = 1) -> ProofResult:
     """Prove a bound on ``[0, t_final]`` by interval bisection, or find a counterexample.
 
     ``check`` is ``"speed"`` (``||dc/dt||_2 <= limit``), ``"radius_rate"`` (``|dr/dt| <= limit``)
@@ -574,7 +580,7 @@ def prove(net: TubeNet | NetParams, check: str, limit: float, t_final: float, *,
     cex: float | None = None
 
     while active_lo.size:
-        vals = sign * _cell_values(check, network_bounds(p, active_lo, active_hi))
+        vals = sign * _cell_values(check, network_bounds(p, active_lo, active_hi), groups)
         vals = np.where(np.isnan(vals), math.inf, vals)
         ok = vals <= bar
         done_lo.append(active_lo[ok])
@@ -586,7 +592,7 @@ def prove(net: TubeNet | NetParams, check: str, limit: float, t_final: float, *,
             break
         mid = 0.5 * (lo + hi)
         pts = np.concatenate([lo, mid, hi])
-        pv = sign * _point_values(check, p, pts)
+        pv = sign * _point_values(check, p, pts, groups)
         observed = max(observed, float(np.max(pv)))
         bad = ~(pv <= bar)  # NaN-safe: a non-finite point value is a counterexample
         if np.any(bad):
@@ -608,7 +614,7 @@ def prove(net: TubeNet | NetParams, check: str, limit: float, t_final: float, *,
     worst = int(np.argmax(cv))
     proven = sign * float(cv[worst])
     if observed == -math.inf:  # every cell proven at once: sample the cell ends for reference
-        observed = float(np.max(sign * _point_values(check, p, np.append(cl, t_final))))
+        observed = float(np.max(sign * _point_values(check, p, np.append(cl, t_final), groups)))
     margin = (proven - limit) if lower else (limit - proven)
     if not math.isfinite(proven) or math.isnan(margin):  # NaN never proves anything
         status = "counterexample" if status == "proven" else status

@@ -65,7 +65,8 @@ def falsify(net: TubeNet, spec: ir.Spec, *, grid_spacing: float, l_c: float, l_r
         worst = float(np.minimum(worst, np.min(robustness(spec, x, dt))))  # NaN propagates
     times = rng.uniform(0.0, spec.horizon, size=20000)
     _, rr, dc, dr = evaluate(params, times)
-    speed = float(np.max(np.linalg.norm(dc, axis=-1)))
+    # L_c bounds each agent's own centre speed
+    speed = float(np.max(np.linalg.norm(dc.reshape(dc.shape[0], spec.layout.n_agents, -1), axis=-1)))
     rate = float(np.max(np.abs(dr)))
     rmin = float(np.min(rr))
     # written as "not (ok)" so that a NaN (from NaN/inf weights) counts as a violation
@@ -73,7 +74,7 @@ def falsify(net: TubeNet, spec: ir.Spec, *, grid_spacing: float, l_c: float, l_r
     if not worst > 0:
         violations.append(f"a signal in the tube has robustness {worst:+.4g} <= 0")
     if not speed <= l_c:
-        violations.append(f"||dc/dt|| reaches {speed:.4g} > L_c = {l_c:g}")
+        violations.append(f"||dc_i/dt|| of an agent reaches {speed:.4g} > L_c = {l_c:g}")
     if not rate <= l_r:
         violations.append(f"|dr/dt| reaches {rate:.4g} > L_r = {l_r:g}")
     if not rmin >= r_min:

@@ -171,7 +171,9 @@ class TubeObjective:
         between = torch.rand(self.t.shape[0], generator=self.random_times, dtype=self.t.dtype)
         _, r_b, dc_b, dr_b = net(between * self.spec.horizon)
         r, dc, dr = torch.cat([r, r_b]), torch.cat([dc, dc_b]), torch.cat([dr, dr_b])
-        speed = torch.sqrt((dc * dc).sum(-1) + 1e-12)
+        # L_c bounds each agent's own centre speed (one agent: the whole centre)
+        blocks = dc.reshape(dc.shape[0], self.agents, self.agent_dim)
+        speed = torch.sqrt((blocks * blocks).sum(-1) + 1e-12)
         terms = {
             "radius": torch.relu(self.r_min - r).mean(),
             "robustness": torch.relu(self.delta - self.eta_hat - rho).sum(),

@@ -89,10 +89,13 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
     checks: list[CheckResult] = []
     cells: dict[str, dict[str, np.ndarray]] = {}
     for name, limit, desc, lower in (
-            ("speed", l_c, f"||dc/dt|| <= L_c = {l_c:g} for all t in [0, {t_f:g}]", False),
+            ("speed", l_c, f"||dc/dt|| <= L_c = {l_c:g} for all t in [0, {t_f:g}]"
+                           + (" (each agent's own centre)" if spec.layout.n_agents > 1 else ""),
+             False),
             ("radius_rate", l_r, f"|dr/dt| <= L_r = {l_r:g} for all t in [0, {t_f:g}]", False),
             ("radius_min", r_d, f"r(t) >= r_d = {r_d:g} for all t in [0, {t_f:g}]", True)):
-        result = prove(params, name, limit, t_f, max_cells=max_cells)
+        result = prove(params, name, limit, t_f, max_cells=max_cells,
+                       groups=spec.layout.n_agents)
         checks.append(_proof_check(name, desc, result, lower))
         cells[name] = {"t_lo": result.cell_lo, "t_hi": result.cell_hi, "bound": result.cell_bound}
 

@@ -287,7 +287,8 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
         opt.zero_grad(set_to_none=True)
         c, r, dc, _ = net(t)
         err = (c - goal) / scale
-        speed = torch.sqrt((dc * dc).sum(-1) + 1e-12)
+        blocks = dc.reshape(dc.shape[0], spec.layout.n_agents, -1)  # L_c bounds each agent
+        speed = torch.sqrt((blocks * blocks).sum(-1) + 1e-12)
         loss = ((err * err).sum(-1).mean()
                 + v_weight * (((dc - goal_v) / scale) ** 2).sum(-1).mean()
                 + 1e-2 * ((r - radius) ** 2).mean() / max(radius, 1e-3) ** 2
