@@ -24,6 +24,7 @@ from pinstt.errors import PinsttError
 #: sub-command -> module in pinstt.commands (imported only when that command runs).
 COMMANDS = {
     "check": "check",
+    "design": "design",
     "robustness": "robustness",
     "plan": "plan",
     "sample": "sample",
@@ -37,6 +38,7 @@ COMMANDS = {
 
 _HELP = {
     "check": "parse and check .stl files; print a summary",
+    "design": "what the tracking proof will ask of the tube, from the limits alone (no training)",
     "robustness": "robustness of a sampled trajectory (CSV or NPZ) against a spec",
     "plan": "a trajectory satisfying the spec within the limits (MILP) -> plan.npz",
     "sample": "collocation points for a case -> collocation.npz",

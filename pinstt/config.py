@@ -80,7 +80,7 @@ SCHEMA: dict[str, Any] = _obj({
         "soft_temperature": _NONNEG,
         "soft_decay": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
         "weights": _obj({k: _NONNEG for k in ("radius", "robustness", "speed", "radius_rate",
-                                               "start", "start_velocity")}),
+                                               "start", "start_velocity", "tracking")}),
         # the string 'plan' (the planner's path) or timed waypoints; if/else, not oneOf, so that
         # an error in the waypoints is reported as such
         "warm_start": {"if": {"type": "string"}, "then": {"const": "plan"}, "else": _obj({

@@ -25,6 +25,15 @@ from torch.nn import functional as F
 ACTIVATIONS = ("tanh", "silu")
 
 
+def activation_curvature(name: str, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+    """``act''(z)`` given ``a = act(z)``."""
+    if name == "tanh":
+        return -2.0 * a * (1.0 - a * a)
+    sig = torch.sigmoid(z)
+    s1 = sig * (1.0 - sig)
+    return 2.0 * s1 + z * s1 * (1.0 - 2.0 * sig)
+
+
 def activation_and_slope(name: str, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """``(act(z), act'(z))`` for a supported activation."""
     if name == "tanh":
@@ -97,3 +106,22 @@ class TubeNet(nn.Module):
         r = self.r_floor + self.r_scale * F.softplus(zr)
         dr = self.r_scale * torch.sigmoid(zr) * do[:, self.dim]
         return c, r, dc, dr
+
+    def second(self, t: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Tube, rates and second rates at ``t`` (N,): c, r, dc, dr, d2c (N, dim), d2r (N,)
+        (second-order forward mode; the tracking term of training needs c'' and r'')."""
+        s = (2.0 / self.t_final) * t.reshape(-1, 1) - 1.0
+        h, dh, d2h = s, torch.full_like(s, 2.0 / self.t_final), torch.zeros_like(s)
+        for layer in self.hidden:
+            z = layer(h)
+            dz, d2z = dh @ layer.weight.T, d2h @ layer.weight.T
+            h, slope = activation_and_slope(self.activation, z)
+            dh, d2h = slope * dz, activation_curvature(self.activation, z, h) * dz * dz + slope * d2z
+        o, do, d2o = self.head(h), dh @ self.head.weight.T, d2h @ self.head.weight.T
+        d = self.dim
+        zr, sig = o[:, d], torch.sigmoid(o[:, d])
+        c = self.c_offset + self.c_scale * o[:, :d]
+        r = self.r_floor + self.r_scale * F.softplus(zr)
+        dr = self.r_scale * sig * do[:, d]
+        d2r = self.r_scale * (sig * (1.0 - sig) * do[:, d] ** 2 + sig * d2o[:, d])
+        return (c, r, self.c_scale * do[:, :d], dr, self.c_scale * d2o[:, :d], d2r)

@@ -140,6 +140,7 @@ class TubeObjective:
         # cannot meet them on the grid and break them in between (the verifier would refuse)
         self.random_times = torch.Generator().manual_seed(int(case.training["seed"]))
         self.start_velocity = _start_velocity_target(case, spec, dtype)
+        self.tracking = _tracking_target(case, spec, coll.t, keep, dtype)
 
     def robustness(self, c: torch.Tensor, r: torch.Tensor, temperature: float) -> torch.Tensor:
         """Robustness of each training goal, (G,): the lower bound over the inflated tube, or
@@ -184,9 +185,27 @@ class TubeObjective:
         }
         if self.start_velocity is not None:
             terms["start_velocity"] = self.start_velocity_error(c[0], r[0], dc[0], dr[0])
+        if self.tracking is not None:
+            terms["tracking"] = self.tracking_error(net)
         if self.r_max is not None:
             terms["radius"] = terms["radius"] + torch.relu(r - float(self.r_max)).mean()
         return terms, rho.min()
+
+    def tracking_error(self, net: TubeNet) -> torch.Tensor:
+        """Hinge on the tracking proof's pointwise quantities on the grid (feedforward law):
+        the reference rate |c_i''| + (|r''| + |beta'|) zeta + (|r'| + beta)(beta zeta + gamma_i)/r
+        + |gamma_i'| within (1 - rate_margin) of the drift budget the input limit leaves
+        (pinstt.control.design), and the velocity |c_i'| + (|r'| + beta) zeta + gamma_i within
+        (1 - rate_margin) of the velocity limit. The verifier proves the same quantities."""
+        tr = self.tracking
+        _, r, dc, dr, d2c, d2r = net.second(self.t)
+        r, dr, d2r = r[:, None], dr.abs()[:, None], d2r.abs()[:, None]
+        rate = (d2c.abs() + (d2r + tr["beta_rate"]) * tr["zeta"]
+                + (dr + tr["beta"]) * (tr["beta"] * tr["zeta"] + tr["gamma"]) / r
+                + tr["gamma_rate"])
+        speed = dc.abs() + (dr + tr["beta"]) * tr["zeta"] + tr["gamma"]
+        return (torch.relu(rate - tr["rate_cap"]).mean()
+                + torch.relu(speed - tr["speed_cap"]).mean())
 
     def start_velocity_error(self, c0: torch.Tensor, r0: torch.Tensor, dc0: torch.Tensor,
                              dr0: torch.Tensor) -> torch.Tensor:
@@ -197,6 +216,32 @@ class TubeObjective:
         gap = (self.x0 - c0).reshape(self.agents, self.agent_dim)
         v_r0 = dc0 + ((dr0 - beta0)[:, None] * gap / r0).reshape(-1)
         return torch.relu((v0 - v_r0).abs() - half_p).sum()
+
+
+def _tracking_target(case: CaseConfig, spec: ir.Spec, t: np.ndarray, keep: float,
+                     dtype: torch.dtype) -> dict[str, Any] | None:
+    """The funnel, beta and the caps of the ``tracking`` term on the grid t (N,); None unless
+    the case runs the feedforward law on a point-mass model."""
+    from pinstt.control.design import drift_budget
+    from pinstt.control.tracking import tracking_setup
+
+    if case.system["model"] == "franka" or case.controller.get("law", "feedforward") != "feedforward":
+        return None
+    setup = tracking_setup(case, spec)
+    spread = setup.p_v - setup.q_v
+    gamma = spread * np.exp(-setup.mu_v * t[:, None]) + setup.q_v  # (N, m)
+    gamma_rate = setup.mu_v * spread * np.exp(-setup.mu_v * t[:, None])
+    blocks = (setup.agents, setup.block)
+    beta = np.repeat(setup.kappa * np.linalg.norm(gamma.reshape(-1, *blocks), axis=2),
+                     setup.block, axis=1)
+    beta_rate = np.repeat(setup.kappa * np.linalg.norm(gamma_rate.reshape(-1, *blocks), axis=2),
+                          setup.block, axis=1)
+    budget = drift_budget(gamma, setup, setup.tolerance) - setup.w_bar
+    as_t = lambda a: torch.as_tensor(a, dtype=dtype)  # noqa: E731
+    return {"gamma": as_t(gamma), "gamma_rate": as_t(gamma_rate), "beta": as_t(beta),
+            "beta_rate": as_t(beta_rate), "zeta": 1.0 / setup.kappa,
+            "rate_cap": as_t(keep * np.maximum(budget, 0.0)),
+            "speed_cap": as_t(keep * np.broadcast_to(setup.velocity_limit, gamma.shape))}
 
 
 def _start_velocity_target(case: CaseConfig, spec: ir.Spec, dtype: torch.dtype
@@ -272,7 +317,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan)
     objective = TubeObjective(spec, case, coll, dtype)
     lip = objective.lipschitz
-    weights = {"start_velocity": 1.0, **settings["weights"]}
+    weights = {"start_velocity": 1.0, "tracking": 1.0, **settings["weights"]}
     opt = torch.optim.Adam(net.parameters(), lr=float(settings["learning_rate"]))
     # halve the step when the exact loss plateaus: hinges then settle at exactly zero
     plateau = torch.optim.lr_scheduler.ReduceLROnPlateau(
@@ -359,6 +404,8 @@ def _infeasible_message(worst: str, terms: dict[str, float], rho: float, obj: Tu
         "radius_rate": f"|dr/dt| exceeds L_r = {obj.l_r:g} (mean excess {terms['radius_rate']:.4f})",
         "start": f"the initial state is not inside the tube at t = 0 by {terms['start']:.4f}",
         "radius": f"the radius leaves its bounds (mean excess {terms['radius']:.4f})",
+        "tracking": f"the tube's reference rate or speed exceeds what the tracking proof allows "
+                    f"(mean excess {terms.get('tracking', 0.0):.4f}; see 'pinstt design')",
         "start_velocity": f"the tube's initial velocity is not within p_v / 2 of the robot's "
                           f"(excess {terms.get('start_velocity', 0.0):.4f} m/s; widen controller.p_v)",
     }
