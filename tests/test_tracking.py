@@ -184,3 +184,36 @@ def test_coverage_and_verdict() -> None:
     assert judge(bad, True, [])["violated"]
     assert not judge(bad, True, ["stress"])["violated"]  # stress tests are reported, not failed
     assert not judge(bad, False, [])["violated"]  # nothing was proven
+
+
+def test_drift_budget_is_the_largest_drift_the_hold_conditions_accept() -> None:
+    from pinstt.control.design import drift_budget
+
+    setup = _setup("feedforward", p_v=0.2, taubar=6.0)
+    gamma = np.array([[0.05, 0.2], [0.2, 0.3]])
+    d = drift_budget(gamma, setup)
+    m_lo, m_hi = setup.mass_ratio
+
+    def holds(drift: np.ndarray) -> np.ndarray:
+        eps = setup.consts.inverse(np.clip(drift * m_hi / setup.taubar, 0, 1))
+        return ((drift < setup.psi.at_one * setup.taubar / m_hi)
+                & ((1 - eps) * gamma >= drift * setup.dt)
+                & ((setup.taubar / m_lo + drift) * setup.dt <= gamma))
+
+    ok = d > 0
+    assert np.all(holds(np.where(ok, d, 0.0))[ok])
+    assert not np.any(holds(np.where(ok, d * 1.01 + 1e-9, 0.0))[ok])  # and it is the largest
+    assert d[0, 0] < 0  # a 0.05 m/s funnel cannot hold a 6 m/s^2 input at dt = 0.01 (0.067/step)
+
+
+def test_design_refuses_limits_no_tube_can_meet(case_copy, capsys) -> None:
+    from pinstt.cli import main
+
+    ok = case_copy("stlcg-1")
+    assert main(["design", "--case", str(ok)]) == 0
+    assert "tracking can be proven" in capsys.readouterr().out
+    text = ok.read_text().replace("disturbance_bound: 0.1", "disturbance_bound: 0.9")
+    bad = case_copy("stlcg-1", yaml_text=text)
+    assert main(["design", "--case", str(bad)]) == 4
+    out = capsys.readouterr()
+    assert "cannot absorb the disturbance" in out.err and "Traceback" not in out.err
