@@ -43,7 +43,8 @@ class TrackingSetup:
     law: one of LAWS. psi, consts: Psi and its proven constants. vbar: Stage I speed (paper law).
     kappa: feedforward gain over the funnel width (> 1). velocity_limit, taubar: the robot's
     limits. p_v, q_v, mu_v: the funnel. w_bar: disturbance bound. mass_ratio: (m_lo, m_hi).
-    dt: control step (s). tolerance: deployed-model error on c, r, c', r'. agents, block: K, d.
+    dt: control step (s). tolerance: deployed-model error ||c32 - c|| + |r32 - r|
+    (and on c', r' unless rate_tolerance is given). agents, block: K, d.
     """
 
     law: str
@@ -63,6 +64,9 @@ class TrackingSetup:
     agents: int
     block: int
     declared_a_r_bar: np.ndarray | None = None
+    #: bound of the deployed model's error on c', r' (default: ``tolerance``, which then bounds
+    #: ||c32 - c|| + |r32 - r| as well)
+    rate_tolerance: float | None = None
 
 
 @dataclass(frozen=True)
@@ -121,20 +125,22 @@ def reference_rate_bound(b: CellBounds, setup: TrackingSetup, zeta: float) -> di
     """
     r = b.r_lo[:, None]
     dr = b.abs_dr[:, None]
-    tol = setup.tolerance
+    tol = setup.tolerance  # ||dc|| + |dr| of the deployed model's centre and radius
+    rate_tol = tol if setup.rate_tolerance is None else setup.rate_tolerance
     if setup.law == "feedforward":
         beta = _to_axes(setup.kappa * _agent_norm(b.gamma_hi, setup), setup)
         beta_rate = _to_axes(setup.kappa * _agent_norm(b.gamma_rate, setup), setup)
         a_r = (b.abs_d2c + (b.abs_d2r[:, None] + beta_rate) * zeta
                + (dr + beta) * (beta * zeta + b.gamma_hi) / r)
         velocity = b.abs_dc + (dr + beta) * zeta + b.gamma_hi
-        v_err = tol * (1.0 + zeta + (dr + beta) * (1.0 + zeta) / r)
+        # |dv_r| <= |d c'| + zeta |d r'| + (|r'| + beta)(||d c|| + zeta |d r|) / r
+        v_err = rate_tol * (1.0 + zeta) + (dr + beta) * tol / r
         return {"a_r": a_r, "velocity": velocity, "v_r_error": v_err, "beta": beta}
     m = max(setup.consts.slope_sup, setup.consts.ratio_sup)
     rel = (setup.vbar + _agent_norm(b.gamma_hi, setup) + _agent_norm(b.abs_dc, setup))
     a_r = _to_axes(setup.vbar * m * (rel + b.abs_dr[:, None]) / b.r_lo[:, None], setup)
     velocity = _to_axes(setup.psi.at_one * setup.vbar + _agent_norm(b.gamma_hi, setup), setup)
-    v_err = np.broadcast_to(2.0 * tol * setup.vbar * m / r, a_r.shape)
+    v_err = np.broadcast_to(tol * setup.vbar * m / r, a_r.shape)  # ||J|| ||dc|| + |dv_r/dr| |dr|
     return {"a_r": a_r, "velocity": velocity, "v_r_error": v_err}
 
 

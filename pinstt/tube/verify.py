@@ -17,7 +17,7 @@ The paper's own condition (Theorem 3.3, eta_hat + L eps <= 0) is reported beside
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -83,10 +83,12 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
     check_network(net, spec, f"tube checked against {case.path}")  # shape, horizon, finite weights: before any proof
     tube = case.tube
     l_c, l_r, r_d = float(tube["L_c"]), float(tube["L_r"]), float(tube["r_min"])
-    tol = float(tube["float_tolerance"])
     t_f = spec.horizon
     params = net_params(net)
     checks: list[CheckResult] = []
+    tol, f32 = _float32_tolerance(params, float(tube["float_tolerance"]), t_f,
+                                  float(tube["grid_spacing"]))
+    f32_errors = (f32.detail["cover"], f32.detail["rates"])
     cells: dict[str, dict[str, np.ndarray]] = {}
     for name, limit, desc, lower in (
             ("speed", l_c, f"||dc/dt|| <= L_c = {l_c:g} for all t in [0, {t_f:g}]"
@@ -131,8 +133,9 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
         dist0 < float(r[0]) - tol,
         float(r[0]) - tol, dist0, float(r[0]) - tol - dist0, {"t": 0.0},
         {"x0": x0.tolist(), "c0": c[0].tolist(), "r0": float(r[0])}))
+    checks.append(f32)
     tracking, tracking_summary = _tracking(case, spec, params, x0, c[0], float(r[0]), dc[0],
-                                           float(dr[0]), l_c, l_r)
+                                           float(dr[0]), l_c, l_r, f32_errors)
 
     from pinstt.tube.falsify import falsify
 
@@ -149,9 +152,30 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
                         np.asarray(signal.lo), grid, tracking_summary)
 
 
+def _float32_tolerance(params: Any, declared: float, horizon: float,
+                       spacing: float) -> tuple[float, CheckResult]:
+    """The tolerance every check uses: the declared one, raised to the proven float32 error
+    bound of the deployed ONNX model (pinstt.tube.float32) when that is larger, so the
+    certificate covers the model the robot runs without a number the user has to guess."""
+    from pinstt.tube.custody import float32_cells
+    from pinstt.tube.float32 import float32_error_bound
+
+    bound = float32_error_bound(params, float32_cells(horizon, spacing))
+    worst = bound.worst
+    used = max(declared, float(f"{worst * 1.05:.2e}")) if math.isfinite(worst) else math.inf
+    return used, CheckResult(
+        "float32", "the float32 ONNX model's error (||c32 - c|| + |r32 - r| and the rates) is "
+                   "within the tolerance every other check uses (the declared "
+                   "tube.float_tolerance, raised to the proven bound when that is larger)",
+        math.isfinite(worst) and worst <= used, used, worst, used - worst,
+        {"where": bound.where()}, {"declared": declared, "used": used,
+                                   "cover": float(np.max(bound.cover)),
+                                   "rates": float(np.max(bound.rates))})
+
+
 def _tracking(case: CaseConfig, spec: ir.Spec, params: Any, x0: np.ndarray, c0: np.ndarray,
-              r0: float, dc0: np.ndarray, dr0: float, l_c: float,
-              l_r: float) -> tuple[list[CheckResult], dict[str, Any]]:
+              r0: float, dc0: np.ndarray, dr0: float, l_c: float, l_r: float,
+              f32_errors: tuple[float, float]) -> tuple[list[CheckResult], dict[str, Any]]:
     """The tracking part (pinstt.control.tracking); the arm's is not proven yet, and says so."""
     from pinstt.control.tracking import tracking_checks, tracking_setup
 
@@ -161,7 +185,9 @@ def _tracking(case: CaseConfig, spec: ir.Spec, params: Any, x0: np.ndarray, c0: 
         return [CheckResult("tracking", "closed-loop tracking of the arm", False, 0.0, 0.0,
                             -math.inf, {}, {"reason": reason}, "tracking")], \
             {"law": "franka task-space", "proven": False, "reason": reason}
-    setup = tracking_setup(case, spec)
+    # the deployed model's proven errors on (c, r) and on their rates enter v_r's error
+    setup = replace(tracking_setup(case, spec), tolerance=f32_errors[0],
+                    rate_tolerance=f32_errors[1])
     v0 = np.asarray(case.system.get("initial_velocity", [0.0] * spec.layout.dim), dtype=float)
     v0 = np.broadcast_to(v0.ravel(), (spec.layout.dim,)) if v0.size in (1, spec.layout.dim) \
         else v0.ravel()
