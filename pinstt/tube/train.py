@@ -145,6 +145,7 @@ class TubeObjective:
         # cannot meet them on the grid and break them in between (the verifier would refuse)
         self.random_times = torch.Generator().manual_seed(int(case.training["seed"]))
         self.start_velocity = _start_velocity_target(case, spec, dtype)
+        self.tracking = _tracking_target(case, spec, coll.t, keep, dtype)
 
     def robustness(self, c: torch.Tensor, r: torch.Tensor, temperature: float) -> torch.Tensor:
         """Robustness of each training goal, (G,): the lower bound over the inflated tube, or
@@ -176,7 +177,9 @@ class TubeObjective:
         between = torch.rand(self.t.shape[0], generator=self.random_times, dtype=self.t.dtype)
         _, r_b, dc_b, dr_b = net(between * self.spec.horizon)
         r, dc, dr = torch.cat([r, r_b]), torch.cat([dc, dc_b]), torch.cat([dr, dr_b])
-        speed = torch.sqrt((dc * dc).sum(-1) + 1e-12)
+        # L_c bounds each agent's own centre speed (one agent: the whole centre)
+        blocks = dc.reshape(dc.shape[0], self.agents, self.agent_dim)
+        speed = torch.sqrt((blocks * blocks).sum(-1) + 1e-12)
         terms = {
             "radius": torch.relu(self.r_min - r).mean(),
             "robustness": torch.relu(self.delta - self.eta_hat - rho).sum(),
@@ -187,9 +190,27 @@ class TubeObjective:
         }
         if self.start_velocity is not None:
             terms["start_velocity"] = self.start_velocity_error(c[0], r[0], dc[0], dr[0])
+        if self.tracking is not None:
+            terms["tracking"] = self.tracking_error(net)
         if self.r_max is not None:
             terms["radius"] = terms["radius"] + torch.relu(r - float(self.r_max)).mean()
         return terms, rho.min()
+
+    def tracking_error(self, net: TubeNet) -> torch.Tensor:
+        """Hinge on the tracking proof's pointwise quantities on the grid (feedforward law):
+        the reference rate |c_i''| + (|r''| + |beta'|) zeta + (|r'| + beta)(beta zeta + gamma_i)/r
+        + |gamma_i'| within (1 - rate_margin) of the drift budget the input limit leaves
+        (pinstt.control.design), and the velocity |c_i'| + (|r'| + beta) zeta + gamma_i within
+        (1 - rate_margin) of the velocity limit. The verifier proves the same quantities."""
+        tr = self.tracking
+        _, r, dc, dr, d2c, d2r = net.second(self.t)
+        r, dr, d2r = r[:, None], dr.abs()[:, None], d2r.abs()[:, None]
+        rate = (d2c.abs() + (d2r + tr["beta_rate"]) * tr["zeta"]
+                + (dr + tr["beta"]) * (tr["beta"] * tr["zeta"] + tr["gamma"]) / r
+                + tr["gamma_rate"])
+        speed = dc.abs() + (dr + tr["beta"]) * tr["zeta"] + tr["gamma"]
+        return (torch.relu(rate - tr["rate_cap"]).mean()
+                + torch.relu(speed - tr["speed_cap"]).mean())
 
     def start_velocity_error(self, c0: torch.Tensor, r0: torch.Tensor, dc0: torch.Tensor,
                              dr0: torch.Tensor) -> torch.Tensor:
@@ -200,6 +221,32 @@ class TubeObjective:
         gap = (self.x0 - c0).reshape(self.agents, self.agent_dim)
         v_r0 = dc0 + ((dr0 - beta0)[:, None] * gap / r0).reshape(-1)
         return torch.relu((v0 - v_r0).abs() - half_p).sum()
+
+
+def _tracking_target(case: CaseConfig, spec: ir.Spec, t: np.ndarray, keep: float,
+                     dtype: torch.dtype) -> dict[str, Any] | None:
+    """The funnel, beta and the caps of the ``tracking`` term on the grid t (N,); None unless
+    the case runs the feedforward law on a point-mass model."""
+    from pinstt.control.design import drift_budget
+    from pinstt.control.tracking import tracking_setup
+
+    if case.system["model"] == "franka" or case.controller.get("law", "feedforward") != "feedforward":
+        return None
+    setup = tracking_setup(case, spec)
+    spread = setup.p_v - setup.q_v
+    gamma = spread * np.exp(-setup.mu_v * t[:, None]) + setup.q_v  # (N, m)
+    gamma_rate = setup.mu_v * spread * np.exp(-setup.mu_v * t[:, None])
+    blocks = (setup.agents, setup.block)
+    beta = np.repeat(setup.kappa * np.linalg.norm(gamma.reshape(-1, *blocks), axis=2),
+                     setup.block, axis=1)
+    beta_rate = np.repeat(setup.kappa * np.linalg.norm(gamma_rate.reshape(-1, *blocks), axis=2),
+                          setup.block, axis=1)
+    budget = drift_budget(gamma, setup, setup.tolerance) - setup.w_bar
+    as_t = lambda a: torch.as_tensor(a, dtype=dtype)  # noqa: E731
+    return {"gamma": as_t(gamma), "gamma_rate": as_t(gamma_rate), "beta": as_t(beta),
+            "beta_rate": as_t(beta_rate), "zeta": 1.0 / setup.kappa,
+            "rate_cap": as_t(keep * np.maximum(budget, 0.0)),
+            "speed_cap": as_t(keep * np.broadcast_to(setup.velocity_limit, gamma.shape))}
 
 
 def _start_velocity_target(case: CaseConfig, spec: ir.Spec, dtype: torch.dtype
@@ -267,7 +314,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan)
     objective = TubeObjective(spec, case, coll, dtype)
     lip = objective.lipschitz
-    weights = {"start_velocity": 1.0, **settings["weights"]}
+    weights = {"start_velocity": 1.0, "tracking": 1.0, **settings["weights"]}
     opt = Adam(net.parameters(), lr=float(settings["learning_rate"]))
     # halve the step when the exact loss plateaus: hinges then settle at exactly zero
     plateau = ReduceOnPlateau(opt, factor=0.5, patience=max(1, int(settings["patience"]) // 5),
@@ -353,8 +400,9 @@ def term_targets(obj: TubeObjective, terms: dict[str, float], rho: float) -> dic
         "robustness": f"the worst-case robustness lower bound {rho:+.4g} must reach delta"
                       f"{' - eta_hat' if obj.eta_hat else ''} = {obj.delta - obj.eta_hat:.4g} m "
                       f"(short by {terms.get('robustness', 0.0):.4g} in all)",
-        "speed": f"||dc/dt|| must stay within (1 - rate_margin)·L_c = {keep:g}·{obj.l_c:g} = "
-                 f"{obj.speed_limit:.4g} m/s (mean excess {terms.get('speed', 0.0):.3g} m/s)",
+        "speed": f"each agent's ||dc_i/dt|| must stay within (1 - rate_margin)·L_c = "
+                 f"{keep:g}·{obj.l_c:g} = {obj.speed_limit:.4g} m/s (mean excess "
+                 f"{terms.get('speed', 0.0):.3g} m/s)",
         "radius_rate": f"|dr/dt| must stay within (1 - rate_margin)·L_r = {keep:g}·{obj.l_r:g} = "
                        f"{obj.rate_limit:.4g} m/s (mean excess {terms.get('radius_rate', 0.0):.3g})",
         "radius": f"r must stay within [r_min, r_max] = [{obj.r_min:g}, "
@@ -362,6 +410,10 @@ def term_targets(obj: TubeObjective, terms: dict[str, float], rho: float) -> dic
                   f"{terms.get('radius', 0.0):.3g} m)",
         "start": f"||x0 - c(0)|| must be at most {obj.start_fraction:.3g}·r(0) - start_margin "
                  f"({obj.start_margin:g} m) (short by {terms.get('start', 0.0):.3g} m)",
+        "tracking": f"the tube's reference rate and velocity must stay within (1 - rate_margin) "
+                    f"= {keep:g} of the drift budget and of the velocity limit the tracking proof "
+                    f"allows (mean excess {terms.get('tracking', 0.0):.3g}; 'pinstt design' prints "
+                    "the budget)",
         "start_velocity": "the tube's initial reference velocity must be within p_v/2 = "
                           + (f"{obj.start_velocity[2].tolist()}" if obj.start_velocity else "-")
                           + f" m/s of the robot's (excess {terms.get('start_velocity', 0.0):.3g})",
@@ -378,6 +430,8 @@ TERM_SETTINGS = {
     "radius": "tube.r_min, tube.r_max",
     "start": "tube.start_margin, system.initial_state"
              ", controller.kappa (the feedforward law allows e_x(0) <= 1/kappa)",
+    "tracking": "system.torque_limit / velocity_limit, controller.p_v / q_v / mu_v / kappa, "
+                "tube.r_min (see 'pinstt design')",
     "start_velocity": "controller.p_v, system.initial_velocity",
 }
 
