@@ -16,7 +16,7 @@ tube:
   rate_margin: 0.05
   width: 128
   depth: 3
-  delta: 0.003
+  delta: 0.007                  # the STL margin must exceed twice the proven float32 error (~2.7 mm)
   start_margin: 0.002
 training:
   max_epochs: 4000

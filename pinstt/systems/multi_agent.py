@@ -30,12 +30,12 @@ class MultiAgentDoubleIntegrator(DoubleIntegrator):
     def __init__(self, agents: int, agent_dim: int, velocity_limit: np.ndarray,
                  acceleration_limit: np.ndarray, initial_state: np.ndarray,
                  initial_velocity: np.ndarray | None = None,
-                 disturbance: Disturbance | None = None) -> None:
-        """K = ``agents`` agents in ``agent_dim`` dimensions each."""
+                 disturbance: Disturbance | None = None, mass_ratio: float = 1.0) -> None:
+        """K = ``agents`` agents in ``agent_dim`` dimensions each (one mass ratio for all)."""
         self.groups = int(agents)
         self.agent_dim = int(agent_dim)
         super().__init__(agents * agent_dim, velocity_limit, acceleration_limit, initial_state,
-                         initial_velocity, disturbance)
+                         initial_velocity, disturbance, mass_ratio)
 
     def describe(self) -> dict[str, Any]:
         """JSON-able settings, with the agent count and per-agent dimension."""
@@ -70,7 +70,10 @@ def from_config(system_cfg: Mapping[str, Any],
                                     default=len(start[0]) if nested else None)
     dim = agents * agent_dim
     limits = read_limits_and_start(_per_agent(system_cfg, agents, agent_dim), dim)
+    scenario = dict(scenario_cfg or {})
+    ratio = params.number(scenario, "mass_ratio", "scenario", default=1.0, positive=True)
+    scenario.pop("mass_ratio", None)
     return MultiAgentDoubleIntegrator(
         agents, agent_dim, disturbance=disturbance_from_config(
-            scenario_cfg, dim, groups=agents, default_bound=system_cfg.get("disturbance_bound")),
-        **limits)
+            scenario, dim, groups=agents, default_bound=system_cfg.get("disturbance_bound")),
+        mass_ratio=ratio, **limits)
