@@ -1,0 +1,5 @@
+"""Baselines of the paper's Sec. 6 comparison (MILP, MPC, CBF, PPC, gradient), not product stages.
+
+Each module is one published method, run on the benchmarks' double integrator and checked with
+pinstt's own STL robustness; they share :class:`pinstt.baselines.common.BaselineResult`.
+"""
