@@ -18,7 +18,7 @@ from pinstt.baselines.common import BaselineResult, PDTracker, Task, fine_refere
 from pinstt.stl.semantics import robustness
 
 STEP = 0.1
-ITERATIONS = 400
+ITERATIONS = 1500
 TAU_START, TAU_END = 0.2, 0.005
 LEARNING_RATE = 0.2
 
