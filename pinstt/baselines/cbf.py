@@ -61,7 +61,7 @@ class CbfQp:
         lower[0] = rhs
         self.solver.update(q=np.array([2 * DAMPING * v[0], 2 * DAMPING * v[1], 0.0]),
                            Ax=np.array([g[0], 1.0, g[1], 1.0, 1.0, 1.0]), l=lower)
-        sol = self.solver.solve()
+        sol = self.solver.solve(raise_error=False)
         z = sol.x
         if z is None or not np.all(np.isfinite(z)):
             return np.zeros(2)

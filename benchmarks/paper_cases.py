@@ -1,0 +1,66 @@
+"""The paper's Sec. 5 case studies, re-measured: synthesis time, controller time, margins.
+
+    python benchmarks/paper_cases.py [--cases quadrotor omnibot franka formation]
+
+Needs each case's tube (``snakemake --cores 1 artifacts/<case>/verified.onnx``; franka takes
+minutes). Offline: sample + plan + train + verify from the workflow's benchmark files
+(``artifacts/<case>/logs/*.benchmark.tsv``); online: the controller's own measured time per
+step in the nominal scenario; the paper's offline (RTX 3080 Ti) and online figures beside.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from pinstt.baselines import ours  # noqa: E402
+from pinstt.errors import PinsttError  # noqa: E402
+
+CASES = ["quadrotor", "omnibot", "franka", "formation"]
+#: Paper Sec. 5 (DESIGN.md §8): offline s, online µs per step.
+PAPER = {"omnibot": (51.41, 3.17), "quadrotor": (5.284, 3.41), "franka": (60.0, 5.42),
+         "formation": (59.5, 3.17)}
+
+
+def row(case: str) -> str:
+    """One table row (or the reason there is none)."""
+    paper_off, paper_on = PAPER[case]
+    stages = ours.stage_seconds(case, ROOT / "artifacts")
+    try:
+        r, _ = ours.simulate(case, "nominal", ROOT / "specs", ROOT / "artifacts")
+    except PinsttError as exc:
+        return (f"| {case} | {_stage_text(stages)} | – | {paper_off:g} | – | {paper_on:g} | – | – | – "
+                f"| – | not run: {str(exc).splitlines()[0][:120]} |")
+    off = ours.offline_seconds(case, ROOT / "artifacts")
+    return (f"| {case} | {_stage_text(stages)} | {off:.1f} | {paper_off:g} | "
+            f"{r.online_per_step_s * 1e6:.1f} | {paper_on:g} | {r.extra['max_u_ratio']:.3f} | "
+            f"{r.extra['min_margin']:+.4f} | {r.robustness:+.3f} | "
+            f"{'yes' if r.satisfied else 'NO'} | tracking {'proven' if r.extra['tracking_proven'] else 'not proven'} |")
+
+
+def _stage_text(stages: dict[str, float]) -> str:
+    return " + ".join(f"{k} {stages[k]:.1f}" for k in ours.OFFLINE_STAGES if k in stages) or "not built"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", nargs="*", default=CASES, choices=CASES)
+    args = parser.parse_args()
+    print(f"machine: {platform.processor() or platform.machine()}, CPU only, one thread per stage\n")
+    print("| case | stages (s) | offline s | paper offline s | online µs/step | paper online µs "
+          "| max abs u / limit | min tube margin m | robustness | satisfied | note |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |")
+    for case in args.cases:
+        print(row(case), flush=True)
+
+
+if __name__ == "__main__":
+    np.set_printoptions(precision=3)
+    main()
