@@ -120,3 +120,14 @@ def test_stage_seconds_read_from_benchmark_files(tmp_path) -> None:  # noqa: ANN
     (logs / "export.benchmark.tsv").write_text(head + "9.0\t0:00:09\t1\n")
     assert ours.stage_seconds("c", tmp_path) == {"export": 9.0, "sample": 0.25, "train": 6.5}
     assert ours.offline_seconds("c", tmp_path) == 6.75
+
+
+def test_plot_methods_writes_a_labelled_png(tmp_path) -> None:  # noqa: ANN001
+    from pinstt.sim.plot import plot_methods
+    from pinstt.sim.regions import region_primitives
+
+    spec = parse(AVOID)
+    x = np.linspace([-0.3, -0.3], [0.3, 0.3], 50)
+    path = plot_methods([("a", x), ("b", x[::-1])], region_primitives(dict(spec.regions)),
+                        tmp_path / "m.png", "tiny", spec.layout.components)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

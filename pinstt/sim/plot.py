@@ -58,6 +58,24 @@ class RunLog:
         self.input_limit = np.asarray(self.meta.get("input_limit", []), dtype=float)
         self.velocity_limit = np.asarray(self.meta.get("velocity_limit", []), dtype=float)
         self.regions: list[dict[str, Any]] = list(self.meta.get("regions", []))
+        names = self.meta.get("components") or ["x", "y", "z"][:self.block]
+        self.names = tuple(str(n) for n in names)[:self.block]
+        if len(self.names) < self.block:
+            self.names = tuple(f"s{j}" for j in range(self.block))
+        model = str((self.meta.get("plant") or {}).get("model", ""))
+        self.input_unit = "N·m" if model == "franka" else "m/s²"
+
+    def signal_names(self) -> list[str]:
+        """Flat names of the signal's components (``x``; ``a1.x`` per agent when several)."""
+        if self.agents == 1:
+            return list(self.names)
+        return [f"a{g + 1}.{n}" for g in range(self.agents) for n in self.names]
+
+    def input_names(self) -> list[str]:
+        """Names of the input's components: the signal's when they match, else joint numbers."""
+        p = self.u.shape[2]
+        return self.signal_names() if p == self.agents * self.block else [
+            f"joint {j + 1}" for j in range(p)]
 
     def agent(self, arr: np.ndarray, g: int) -> np.ndarray:
         """Agent g's axes of a (..., m) array."""
@@ -139,7 +157,7 @@ def _spacetime(run: RunLog, path: Path) -> Path:
             ax.fill_between(run.t, cg - rg, cg + rg, color=col, alpha=0.2, label=f"tube {g}")
             ax.plot(run.t, run.agent(run.x, g)[:, :, 0], color=col, linewidth=1)
         ax.set_xlabel("t [s]")
-        ax.set_ylabel("x")
+        ax.set_ylabel(f"{run.names[0]} [m]")
         ax.legend(fontsize=8)
         return _save(fig, path)
     ax = fig.add_subplot(projection="3d")
@@ -152,22 +170,27 @@ def _spacetime(run: RunLog, path: Path) -> Path:
                 rk = run.agent_r[k, g]
                 ax.plot(cg[k, 0] + rk * np.cos(ring), cg[k, 1] + rk * np.sin(ring),
                         np.full_like(ring, run.t[k]), color=col, alpha=0.35, linewidth=0.8)
-            ax.plot(cg[:, 0], cg[:, 1], run.t, color=col, linestyle=":", linewidth=0.8)
+            ax.plot(cg[:, 0], cg[:, 1], run.t, color=col, linestyle=":", linewidth=0.8,
+                    label="tube centre" if g == 0 else None)
             for i in range(xg.shape[1]):
-                ax.plot(xg[:, i, 0], xg[:, i, 1], run.t, color=col, linewidth=1.2)
+                ax.plot(xg[:, i, 0], xg[:, i, 1], run.t, color=col, linewidth=1.2,
+                        label=(f"agent {g + 1}" if run.agents > 1 else "trajectory")
+                        if i == 0 else None)
         else:
             for k in snaps:
                 _sphere_wire(ax, cg[k, :3], run.agent_r[k, g], col, 0.15)
             for i in range(xg.shape[1]):
-                ax.plot(xg[:, i, 0], xg[:, i, 1], xg[:, i, 2], color=col, linewidth=1.2)
+                ax.plot(xg[:, i, 0], xg[:, i, 1], xg[:, i, 2], color=col, linewidth=1.2,
+                        label="trajectory (tube spheres at snapshots)" if i == 0 else None)
     if run.block == 3:
         _draw_regions_3d(ax, run.regions, (float(run.x[..., 2].min()) - 0.5,
                                            float(run.x[..., 2].max()) + 0.5))
         ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_zlabel("t [s]" if run.block == 2 else "z")
+    ax.set_xlabel(f"{run.names[0]} [m]")
+    ax.set_ylabel(f"{run.names[1]} [m]")
+    ax.set_zlabel("t [s]" if run.block == 2 else f"{run.names[2]} [m]")
     ax.set_title("trajectory in the spatiotemporal tube")
+    ax.legend(fontsize=7, loc="upper left")
     return _save(fig, path)
 
 
@@ -184,15 +207,16 @@ def _topdown(run: RunLog, path: Path) -> Path:
                                 alpha=0.5, linestyle="--", linewidth=0.8))
         for i in range(xg.shape[1]):
             ax.plot(xg[:, i, 0], xg[:, i, 1], color=col, linewidth=1.2,
-                    label=f"agent {g}" if i == 0 and run.agents > 1 else None)
-        ax.plot(xg[0, :, 0], xg[0, :, 1], "o", color=col, markersize=4)
+                    label=(f"agent {g + 1}" if run.agents > 1 else "trajectory")
+                    if i == 0 else None)
+        ax.plot(xg[0, :, 0], xg[0, :, 1], "o", color=col, markersize=4,
+                label="start" if g == 0 else None)
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
+    ax.set_xlabel(f"{run.names[0]} [m]")
+    ax.set_ylabel(f"{run.names[1]} [m]")
     ax.set_title("top-down projection (tube snapshots dashed)")
-    if run.agents > 1:
-        ax.legend(fontsize=8)
+    ax.legend(fontsize=8)
     return _save(fig, path)
 
 
@@ -201,32 +225,39 @@ def _signals(run: RunLog, path: Path) -> Path:
     fig = Figure(figsize=(10, 7), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True)
     first = 0  # the first logged rollout carries the per-axis curves
+    names, inputs = run.signal_names(), run.input_names()
     for j in range(run.v.shape[2]):
-        axes[0, 0].plot(run.t, run.v[:, first, j], linewidth=0.9, label=f"v{j}")
+        axes[0, 0].plot(run.t, run.v[:, first, j], linewidth=0.9,
+                        label=f"v_{names[j]}" if j < len(names) else f"v{j}")
     if run.velocity_limit.size and run.velocity_limit.size == run.v.shape[2]:
         for s in (1, -1):
             axes[0, 0].axhline(s * run.velocity_limit.max(), color="k", linestyle="--",
-                               linewidth=0.8)
+                               linewidth=0.8, label="limit" if s == 1 else None)
     axes[0, 0].set_title("velocity (rollout 0) and limit")
+    axes[0, 0].set_ylabel("velocity [m/s]")
     for j in range(run.u.shape[2]):
-        axes[0, 1].plot(run.t, run.u[:, first, j], linewidth=0.7, label=f"u{j}")
+        axes[0, 1].plot(run.t, run.u[:, first, j], linewidth=0.7, label=f"u ({inputs[j]})")
     for s in (1, -1):
-        for lim in np.unique(run.input_limit):
-            axes[0, 1].axhline(s * lim, color="k", linestyle="--", linewidth=0.8)
+        for i, lim in enumerate(np.unique(run.input_limit)):
+            axes[0, 1].axhline(s * lim, color="k", linestyle="--", linewidth=0.8,
+                               label="bound" if s == 1 and i == 0 else None)
     axes[0, 1].set_title("input and its bound")
+    axes[0, 1].set_ylabel(f"input [{run.input_unit}]")
     axes[1, 0].plot(run.t, np.max(np.abs(run.e_v[:, first, :]), axis=1), linewidth=0.9,
                     label="max |e_v,i|")
     axes[1, 0].plot(run.t, run.gamma.min(axis=1), "k--", linewidth=0.9, label="gamma_v")
     axes[1, 0].set_yscale("log")
     axes[1, 0].set_title("velocity error vs funnel")
-    axes[1, 1].plot(run.t, run.margin_min, linewidth=0.9)
-    axes[1, 1].axhline(0.0, color="r", linewidth=0.8)
+    axes[1, 0].set_ylabel("velocity error [m/s]")
+    axes[1, 1].plot(run.t, run.margin_min, linewidth=0.9, label="margin")
+    axes[1, 1].axhline(0.0, color="r", linewidth=0.8, label="tube boundary")
     axes[1, 1].set_title("tube margin r - ||x - c|| (min over rollouts)")
+    axes[1, 1].set_ylabel("margin [m]")
     for ax in axes.ravel():
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("t [s]")
-    for ax in (axes[0, 0], axes[0, 1], axes[1, 0]):
+    for ax in axes.ravel():
         if len(ax.get_lines()) <= 12:
             ax.legend(fontsize=7, loc="upper right")
     return _save(fig, path)
@@ -249,3 +280,26 @@ def plot_run(mcap_path: str | os.PathLike[str], out_dir: str | os.PathLike[str])
         paths.append(_topdown(run, out / f"{stem}_topdown.png"))
     paths.append(_signals(run, out / f"{stem}_signals.png"))
     return paths
+
+
+def plot_methods(runs: Sequence[tuple[str, np.ndarray]], regions: Sequence[dict[str, Any]],
+                 path: str | os.PathLike[str], title: str,
+                 names: Sequence[str] = ("x", "y")) -> Path:
+    """Every method's planar trajectory on one task: runs are (label, x (N, 2)) pairs."""
+    fig = Figure(figsize=(6.5, 6))
+    ax = fig.add_subplot()
+    _draw_regions_2d(ax, regions)
+    styles = ("-", "--", "-.", ":")
+    for i, (label, x) in enumerate(runs):
+        ax.plot(x[:, 0], x[:, 1], linestyle=styles[i % len(styles)], linewidth=1.3, label=label)
+    if runs:
+        ax.plot(*runs[0][1][0, :2], "ko", markersize=4, label="start")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlim(-1.5, 1.5)
+    ax.set_ylim(-1.5, 1.5)
+    ax.set_xlabel(f"{names[0]} [m]")
+    ax.set_ylabel(f"{names[1]} [m]")
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(alpha=0.3)
+    return _save(fig, Path(path))
