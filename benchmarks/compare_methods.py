@@ -13,6 +13,7 @@ All solvers run single-threaded on this machine's CPU.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 import time
@@ -99,17 +100,21 @@ def time_table(results: list[BaselineResult], tasks: list[str]) -> str:
 
 
 def outcome_table(results: list[BaselineResult]) -> str:
-    """max |u_i| and robustness / satisfied for every closed loop, the paper's max input beside."""
-    rows = ["| method | task | scenario | max abs u (limit 0.75) | robustness | satisfied | "
-            "online µs/step | paper max u (nom / dist) |",
-            "| --- | --- | --- | ---: | ---: | --- | ---: | --- |"]
-    for r in results:
-        paper = PAPER_UMAX.get(r.method) if r.task == "stlcg-1" else None
-        paper_s = "–" if paper is None else (paper[0] if r.scenario == "nominal" else
-                                             paper[1] if r.scenario == "disturbed" else "–")
-        rows.append(f"| {r.method} | {r.task} | {r.scenario} | {_fmt(r.max_input)} | "
-                    f"{r.robustness:+.3f} | {'yes' if r.satisfied else 'NO'} | "
-                    f"{r.online_per_step_s * 1e6:.1f} | {paper_s} |")
+    """Per method and task: max |u_i|, robustness and satisfied in each scenario (paper's max u beside)."""
+    scen = list(SCENARIOS)
+    rows = ["| method | task | max abs u: " + " / ".join(scen) + " | robustness: " + " / ".join(scen)
+            + " | satisfied | online µs/step | paper max u (nominal / disturbed) |",
+            "| --- | --- | ---: | ---: | --- | ---: | --- |"]
+    keys = list(dict.fromkeys((r.method, r.task) for r in results))
+    for method, task in keys:
+        runs = {r.scenario: r for r in results if r.method == method and r.task == task}
+        get = lambda f: " / ".join(f(runs[s]) if s in runs else "–" for s in scen)  # noqa: E731
+        paper = PAPER_UMAX.get(method) if task == "stlcg-1" else None
+        step_us = np.mean([r.online_per_step_s for r in runs.values()]) * 1e6
+        rows.append(f"| {method} | {task} | {get(lambda r: _fmt(r.max_input))} | "
+                    f"{get(lambda r: f'{r.robustness:+.3f}')} | "
+                    f"{get(lambda r: 'yes' if r.satisfied else 'NO')} | {step_us:.1f} | "
+                    f"{' / '.join(paper) if paper else '–'} |")
     return "\n".join(rows)
 
 
@@ -126,7 +131,13 @@ def main() -> None:
           f"artifacts/<task>/logs/*.benchmark.tsv (sample + plan + train + verify)\n")
     print("Computation time (nominal run; MPC: all solves online):\n")
     print(time_table(results, args.tasks))
-    print("\nInputs and outcome of every closed loop (robustness: pinstt's, on the run at 0.01 s):\n")
+    cpu = {r.task: r.extra.get("offline_cpu_s") for r in results if r.method == "PINSTT (ours)"}
+    print("\nPINSTT offline CPU seconds (the same jobs' cpu_time): "
+          + ", ".join(f"{t} {v:.1f}" for t, v in cpu.items() if v is not None))
+    print(f"load average when the run ended: {' / '.join(f'{x:.1f}' for x in os.getloadavg())}"
+          f" on {os.cpu_count()} cores")
+    print("\nInputs and outcome of every closed loop (limit 0.75 per axis; robustness: pinstt's, "
+          "on the run at 0.01 s; online: mean over the three runs):\n")
     print(outcome_table(results))
     if log:
         print("\nNot run:\n" + "\n".join(f"- {line}" for line in log))
@@ -140,6 +151,8 @@ def main() -> None:
             arrays[f"x{i}"] = r.trajectory
             arrays[f"u{i}"] = r.inputs
             arrays[f"k{i}"] = np.array(key)
+            arrays[f"s{i}"] = np.array([r.offline_s, r.online_s, r.online_per_step_s,
+                                        r.robustness, float(r.satisfied), r.max_input])
         np.savez_compressed(args.save, **arrays)
 
 

@@ -11,6 +11,7 @@ step in the nominal scenario; the paper's offline (RTX 3080 Ti) and online figur
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 from pathlib import Path
@@ -39,7 +40,8 @@ def row(case: str) -> str:
         return (f"| {case} | {_stage_text(stages)} | – | {paper_off:g} | – | {paper_on:g} | – | – | – "
                 f"| – | not run: {str(exc).splitlines()[0][:120]} |")
     off = ours.offline_seconds(case, ROOT / "artifacts")
-    return (f"| {case} | {_stage_text(stages)} | {off:.1f} | {paper_off:g} | "
+    cpu = ours.offline_seconds(case, ROOT / "artifacts", "cpu_time")
+    return (f"| {case} | {_stage_text(stages)} | {off:.1f} ({cpu:.1f} CPU) | {paper_off:g} | "
             f"{r.online_per_step_s * 1e6:.1f} | {paper_on:g} | {r.extra['max_u_ratio']:.3f} | "
             f"{r.extra['min_margin']:+.4f} | {r.robustness:+.3f} | "
             f"{'yes' if r.satisfied else 'NO'} | tracking {'proven' if r.extra['tracking_proven'] else 'not proven'} |")
@@ -53,7 +55,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", nargs="*", default=CASES, choices=CASES)
     args = parser.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, CPU only, one thread per stage\n")
+    print(f"machine: {platform.processor() or platform.machine()}, CPU only, one thread per stage; "
+          f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores\n")
     print("| case | stages (s) | offline s | paper offline s | online µs/step | paper online µs "
           "| max abs u / limit | min tube margin m | robustness | satisfied | note |")
     print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |")

@@ -14,20 +14,25 @@ from pinstt.baselines.common import BaselineResult
 OFFLINE_STAGES = ("sample", "plan", "train", "verify")
 
 
-def stage_seconds(case: str, artifacts: str | Path = "artifacts") -> dict[str, float]:
-    """Wall seconds of each stage from ``artifacts/<case>/logs/<stage>.benchmark.tsv``."""
+def stage_seconds(case: str, artifacts: str | Path = "artifacts", column: str = "s") -> dict[
+        str, float]:
+    """Seconds of each stage from ``artifacts/<case>/logs/<stage>.benchmark.tsv``.
+
+    column: ``s`` (wall) or ``cpu_time`` (the job's CPU seconds, less sensitive to a loaded
+    machine).
+    """
     out: dict[str, float] = {}
     for path in sorted(Path(artifacts, case, "logs").glob("*.benchmark.tsv")):
         with path.open() as fh:
             rows = list(csv.DictReader(fh, delimiter="\t"))
-        if rows:
-            out[path.name.split(".")[0]] = float(rows[-1]["s"])
+        if rows and rows[-1].get(column) not in (None, "", "NA"):
+            out[path.name.split(".")[0]] = float(rows[-1][column])
     return out
 
 
-def offline_seconds(case: str, artifacts: str | Path = "artifacts") -> float:
-    """sample + plan + train + verify (the stages the case ran)."""
-    times = stage_seconds(case, artifacts)
+def offline_seconds(case: str, artifacts: str | Path = "artifacts", column: str = "s") -> float:
+    """sample + plan + train + verify (the stages the case ran), wall or CPU seconds."""
+    times = stage_seconds(case, artifacts, column)
     return float(sum(times.get(s, 0.0) for s in OFFLINE_STAGES))
 
 
@@ -65,6 +70,7 @@ def simulate(case: str, scenario: dict[str, Any] | str = "nominal", specs: str |
                             float(ns.mean() * 1e-9) if ns.size else 0.0,
                             "certified tube, model-free controller",
                             {"min_margin": float(np.min(res.margin[:, 0])),
+                             "offline_cpu_s": offline_seconds(case, artifacts, "cpu_time"),
                              "max_u_ratio": float(np.max(np.abs(u) / ulim)) if u.size else 0.0,
                              "tracking_proven": bool(getattr(tube, "tracking_proven", False))})
     return result, res
