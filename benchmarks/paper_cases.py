@@ -37,8 +37,12 @@ def row(case: str) -> str:
     try:
         r, _ = ours.simulate(case, "nominal", ROOT / "specs", ROOT / "artifacts")
     except PinsttError as exc:
+        export_log = ROOT / "artifacts" / case / "logs" / "export.log"
+        why = str(exc).splitlines()[0]
+        if export_log.is_file() and export_log.read_text().strip():
+            why = f"export failed: {export_log.read_text().strip().splitlines()[0][:160]}"
         return (f"| {case} | {_stage_text(stages)} | – | {paper_off:g} | – | {paper_on:g} | – | – | – "
-                f"| – | not run: {str(exc).splitlines()[0][:120]} |")
+                f"| – | not run: {why} |")
     off = ours.offline_seconds(case, ROOT / "artifacts")
     cpu = ours.offline_seconds(case, ROOT / "artifacts", "cpu_time")
     return (f"| {case} | {_stage_text(stages)} | {off:.1f} ({cpu:.1f} CPU) | {paper_off:g} | "
