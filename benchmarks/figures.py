@@ -58,6 +58,15 @@ def case_figures(case: str) -> list[Path]:
         return plot_run(log, OUT)
 
 
+def shrink(path: Path) -> None:
+    """Re-save a figure with a 256-colour palette (a third of the size, same look) for the repo."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        small = im.convert("RGB").quantize(colors=256)
+    small.save(path, optimize=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", type=Path)
@@ -68,6 +77,7 @@ def main() -> None:
     for case in args.cases:
         paths += case_figures(case)
     for p in paths:
+        shrink(p)
         print(f"{p.relative_to(ROOT)}  {p.stat().st_size // 1024} kB")
 
 
