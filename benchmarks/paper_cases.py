@@ -34,6 +34,9 @@ def row(case: str) -> str:
     """One table row (or the reason there is none)."""
     paper_off, paper_on = PAPER[case]
     stages = ours.stage_seconds(case, ROOT / "artifacts")
+    off = ours.offline_seconds(case, ROOT / "artifacts")
+    cpu = ours.offline_seconds(case, ROOT / "artifacts", "cpu_time")
+    off_text = f"{off:.1f} ({cpu:.1f} CPU)" if stages else "–"
     try:
         r, _ = ours.simulate(case, "nominal", ROOT / "specs", ROOT / "artifacts")
     except PinsttError as exc:
@@ -41,11 +44,9 @@ def row(case: str) -> str:
         why = str(exc).splitlines()[0]
         if export_log.is_file() and export_log.read_text().strip():
             why = f"export failed: {export_log.read_text().strip().splitlines()[0][:160]}"
-        return (f"| {case} | {_stage_text(stages)} | – | {paper_off:g} | – | {paper_on:g} | – | – | – "
+        return (f"| {case} | {_stage_text(stages)} | {off_text} | {paper_off:g} | – | {paper_on:g} | – | – | – "
                 f"| – | not run: {why} |")
-    off = ours.offline_seconds(case, ROOT / "artifacts")
-    cpu = ours.offline_seconds(case, ROOT / "artifacts", "cpu_time")
-    return (f"| {case} | {_stage_text(stages)} | {off:.1f} ({cpu:.1f} CPU) | {paper_off:g} | "
+    return (f"| {case} | {_stage_text(stages)} | {off_text} | {paper_off:g} | "
             f"{r.online_per_step_s * 1e6:.1f} | {paper_on:g} | {r.extra['max_u_ratio']:.3f} | "
             f"{r.extra['min_margin']:+.4f} | {r.robustness:+.3f} | "
             f"{'yes' if r.satisfied else 'NO'} | tracking {'proven' if r.extra['tracking_proven'] else 'not proven'} |")
