@@ -19,6 +19,7 @@ validate(config, schema="workflow/schemas/config.schema.yaml")
 include: "workflow/rules/common.smk"
 include: "workflow/rules/tube.smk"
 include: "workflow/rules/sim.smk"
+include: "workflow/rules/sweep.smk"
 
 
 rule all:

@@ -12,3 +12,5 @@ cases:
   - franka
 # extra arguments for `pinstt train` (e.g. "--quiet")
 train_args: "--quiet"
+# the sweep built by `snakemake sweep` (workflow/rules/sweep.smk)
+sweep: config/sweep.yaml

@@ -33,6 +33,8 @@ COMMANDS = {
     "simulate": "simulate",
     "plot": "plot",
     "inspect": "inspect",
+    "derive": "derive",
+    "sweep-report": "sweep_report",
 }
 
 _HELP = {
@@ -46,6 +48,8 @@ _HELP = {
     "simulate": "closed loop through verified.onnx -> sim/<scenario>.mcap + .json",
     "plot": "figures (PNG) from a simulation MCAP log",
     "inspect": "print an artifact's metadata and its chain back to the spec",
+    "derive": "a case with settings overridden -> its settings file and spec copy",
+    "sweep-report": "the results table of a sweep (config/sweep.yaml) -> TSV, printed",
 }
 
 

@@ -6,12 +6,29 @@ from pathlib import Path
 from pinstt.artifacts import FORMAT_VERSIONS
 
 
+def settings_path(case):
+    """A case's settings file: specs/<case>.yaml, or for a sweep variant (case sweep/<name>) the
+    file derived for it, artifacts/sweep/<name>/<name>.yaml (rule sweep_case)."""
+    if case.startswith("sweep/"):
+        name = case.split("/", 1)[1]
+        return Path("artifacts") / case / f"{name}.yaml"
+    return Path("specs") / f"{case}.yaml"
+
+
+def settings_file(wildcards):
+    """The settings file the stages of a case read (an input of every stage's rule)."""
+    return str(settings_path(wildcards.case))
+
+
 def case_settings(case):
-    """The case's settings file (specs/<case>.yaml) as a dict; {} if missing or unreadable.
+    """The case's settings as a dict; {} if missing or unreadable.
 
     Only the DAG is built from this; a broken file is left for the stages to report
-    (`pinstt sample` names its line and column), instead of failing here with a traceback."""
-    path = Path("specs") / f"{case}.yaml"
+    (`pinstt sample` names its line and column), instead of failing here with a traceback. A
+    sweep variant not derived yet is read as its base case (the sweep changes no plan setting)."""
+    path = settings_path(case)
+    if case.startswith("sweep/") and not path.exists():
+        path = Path("specs") / f"{sweep_variant(case.split('/', 1)[1]).base}.yaml"
     try:
         data = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError):
@@ -20,9 +37,12 @@ def case_settings(case):
 
 
 def spec_file(wildcards):
-    """The .stl a case's settings name (``spec:``, relative to specs/), else specs/<case>.stl.
+    """The .stl a case's settings name (``spec:``, relative to specs/), else specs/<case>.stl;
+    a sweep variant's is the copy beside its settings.
 
     The stages read this file, so it is the rules' input: editing it reruns the chain."""
+    if wildcards.case.startswith("sweep/"):
+        return str(settings_path(wildcards.case).with_suffix(".stl"))
     name = case_settings(wildcards.case).get("spec")
     name = name if isinstance(name, str) and name else f"{wildcards.case}.stl"
     return str(Path("specs") / name)
@@ -62,5 +82,6 @@ def all_targets():
 
 
 wildcard_constraints:
-    case="[A-Za-z0-9_.-]+",
+    # a case of specs/, or a sweep variant sweep/<name> (workflow/rules/sweep.smk)
+    case="(sweep/)?[A-Za-z0-9_.-]+",
     scenario="[A-Za-z0-9_.-]+",

@@ -4,7 +4,7 @@
 rule simulate:
     input:
         spec=spec_file,
-        settings="specs/{case}.yaml",
+        settings=settings_file,
         tube="artifacts/{case}/verified.onnx",
     output:
         mcap="artifacts/{case}/sim/{scenario}.mcap",

@@ -7,7 +7,7 @@
 rule sample:
     input:
         spec=spec_file,
-        settings="specs/{case}.yaml",
+        settings=settings_file,
     output:
         collocation="artifacts/{case}/collocation.npz",
     params:
@@ -29,7 +29,7 @@ rule sample:
 rule plan:
     input:
         spec=spec_file,
-        settings="specs/{case}.yaml",
+        settings=settings_file,
     output:
         plan="artifacts/{case}/plan.npz",
     params:
@@ -52,7 +52,7 @@ rule train:
     input:
         unpack(plan_input),
         spec=spec_file,
-        settings="specs/{case}.yaml",
+        settings=settings_file,
         collocation="artifacts/{case}/collocation.npz",
     output:
         tube="artifacts/{case}/tube.pt",
@@ -79,7 +79,7 @@ rule train:
 rule verify:
     input:
         spec=spec_file,
-        settings="specs/{case}.yaml",
+        settings=settings_file,
         tube="artifacts/{case}/tube.pt",
     output:
         certificate="artifacts/{case}/certificate.json",
@@ -103,7 +103,7 @@ rule verify:
 rule export:
     input:
         spec=spec_file,
-        settings="specs/{case}.yaml",
+        settings=settings_file,
         tube="artifacts/{case}/tube.pt",
         certificate="artifacts/{case}/certificate.json",
     output:

@@ -6,5 +6,6 @@ properties:
     type: array
     items: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
   train_args: {type: string}
+  sweep: {type: string}
 required: [cases]
 additionalProperties: false

@@ -1,0 +1,31 @@
+"""The workflow on a real single-node SLURM cluster (tests/cluster/run_slurm.sh), when it can run.
+
+The script installs slurm-wlm and munge with apt when missing, starts munged, slurmctld and
+slurmd on localhost, runs the quadrotor pipeline with `snakemake --profile profiles/slurm` and
+stops them again; it exits 77 when it cannot run here (not root, no apt, no plugin), which
+skips this test with the script's reason. Run with `pytest -m slurm` (.ci/run does).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.slurm, pytest.mark.slow]
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "tests" / "cluster" / "run_slurm.sh"
+
+
+def test_quadrotor_pipeline_through_slurm() -> None:
+    env = {**os.environ, "PINSTT_SLURM_TIMEOUT": os.environ.get("PINSTT_SLURM_TIMEOUT", "420")}
+    proc = subprocess.run(["bash", str(SCRIPT)], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=900)
+    if proc.returncode == 77:
+        pytest.skip(proc.stderr.strip().splitlines()[-1])
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
+    assert "passed, tracking proven: True" in proc.stdout
+    assert "[run_slurm] passed" in proc.stderr
