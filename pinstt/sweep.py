@@ -151,12 +151,13 @@ def _read_json(path: Path) -> dict[str, Any] | None:
 
 
 def _failed_stage(folder: Path) -> str:
-    """Which stage stopped a variant, from the artifacts it left (logs are kept on failure)."""
+    """Which stage stopped a variant (its log is kept on failure), or where it was not built yet."""
     for stage, artifact in (("sample", "collocation.npz"), ("train", "tube.pt"),
                             ("verify", "certificate.json"), ("export", "verified.onnx")):
         if not (folder / artifact).exists():
-            return stage if (folder / "logs" / f"{stage}.log").exists() else f"{stage} (not run)"
-    return "simulate"
+            ran = (folder / "logs" / f"{stage}.log").exists()
+            return f"failed at {stage}" if ran else f"not built from {stage} on"
+    return "failed at simulate"
 
 
 def variant_row(sweep: Sweep, variant: Variant, root: Path = SWEEP_ROOT) -> dict[str, Any]:
@@ -169,7 +170,7 @@ def variant_row(sweep: Sweep, variant: Variant, root: Path = SWEEP_ROOT) -> dict
     row["synthesis_s"] = round(sum(t for t in times.values() if t is not None), 2)
     row["train_s"] = times["train"]
     if cert is None:
-        row.update(status=f"failed at {_failed_stage(folder)}", certified=False,
+        row.update(status=_failed_stage(folder), certified=False,
                    tracking_proven=False)
     else:
         checks = [c for c in cert.get("checks", []) if isinstance(c, dict)]
@@ -233,4 +234,4 @@ def to_text(rows: list[dict[str, Any]]) -> str:
     certified = sum(bool(r.get("certified")) for r in rows)
     proven = sum(bool(r.get("tracking_proven")) for r in rows)
     return (f"{text}\n{len(rows)} variants: {certified} certified, {proven} with tracking "
-            f"proven, {sum(r['status'] != 'ok' for r in rows)} failed")
+            f"proven, {sum(r['status'] != 'ok' for r in rows)} failed or not built")

@@ -139,7 +139,7 @@ def test_rows_read_certificates_benchmarks_and_batches(tmp_path: Path) -> None:
     assert failed["mc_batches"] == "1/2"
     assert stopped["status"] == "failed at train" and not stopped["certified"]
     missing = variant_row(sweep, sweep.variants[4], root)
-    assert missing["status"] == "failed at sample (not run)"
+    assert missing["status"] == "not built from sample on"
 
 
 def test_the_table_as_tsv_and_text(tmp_path: Path) -> None:
@@ -152,7 +152,7 @@ def test_the_table_as_tsv_and_text(tmp_path: Path) -> None:
     assert len(tsv) == 9 and tsv[0].split("\t")[:3] == ["variant", "case", "seed"]
     assert tsv[1].split("\t")[6:8] == ["yes", "yes"]
     text = to_text(rows)
-    assert text.splitlines()[-1] == "8 variants: 2 certified, 2 with tracking proven, 6 failed"
+    assert text.splitlines()[-1] == "8 variants: 2 certified, 2 with tracking proven, 6 failed or not built"
 
 
 def test_sweep_report_cli_writes_the_table_and_prints_it(tmp_path: Path, capsys) -> None:  # noqa: ANN001
