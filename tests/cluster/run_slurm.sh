@@ -9,7 +9,10 @@
 #
 # Usage: tests/cluster/run_slurm.sh [TARGET ...]  (default: the quadrotor's verified.onnx and
 #        nominal simulation). Environment: PINSTT_SLURM_TIMEOUT (s, default 420) bounds the
-#        snakemake run; PINSTT_SLURM_KEEP=DIR copies the run's artifacts/ to DIR;
+#        snakemake run; PINSTT_SLURM_KEEP=DIR copies the run's artifacts/ (and its snakemake
+#        log) to DIR; PINSTT_SLURM_COMPARE=DIR compares each certificate with the one of a local
+#        build in DIR (e.g. artifacts): same weights, same checks and margins (provenance times
+#        and the tube file's hash, which covers its creation time, differ by design);
 #        PINSTT_SLURM_SNAKEMAKE_ARGS adds snakemake arguments.
 # Exit: 0 passed, 1 failed, 77 skipped (not root, or slurm-wlm/munge cannot be installed).
 set -euo pipefail
@@ -173,7 +176,20 @@ EOF
 done
 pinstt inspect artifacts/quadrotor/verified.onnx >/dev/null 2>&1 \
     || [ ! -e artifacts/quadrotor/verified.onnx ] || { log "pinstt inspect refused verified.onnx"; exit 1; }
+if [ -n "${PINSTT_SLURM_COMPARE:-}" ]; then
+    for cert in $(cd artifacts && find . -name certificate.json); do
+        python - "artifacts/$cert" "$PINSTT_SLURM_COMPARE/$cert" <<'EOF' || exit 1
+import json, sys
+ours, local = (json.load(open(p)) for p in sys.argv[1:])
+differ = [k for k in ours if k not in ("meta", "tube_sha256") and ours[k] != local.get(k)]
+if differ:
+    sys.exit(f"{sys.argv[1]}: differs from {sys.argv[2]} in {differ}")
+print(f"[run_slurm] {sys.argv[1]}: same weights ({ours['weights_sha256'][:12]}), checks and margins as {sys.argv[2]}")
+EOF
+    done
+fi
 if [ -n "${PINSTT_SLURM_KEEP:-}" ]; then
     mkdir -p "$PINSTT_SLURM_KEEP" && cp -r artifacts/. "$PINSTT_SLURM_KEEP/"
+    cp "$STATE/log/snakemake.log" "$PINSTT_SLURM_KEEP/"
 fi
 log "passed"
