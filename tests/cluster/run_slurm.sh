@@ -21,6 +21,7 @@ REPO=$(cd "$(dirname "$0")/../.." && pwd)
 TIMEOUT=${PINSTT_SLURM_TIMEOUT:-420}
 STATE=$(mktemp -d "${TMPDIR:-/tmp}/pinstt-slurm.XXXXXX")
 PIDS=()
+RUN_PID=
 
 skip() { echo "SKIP: $*" >&2; exit 77; }
 log() { echo "[run_slurm] $*" >&2; }
@@ -29,6 +30,18 @@ cleanup() {
     local rc=$?
     set +e
     trap '' PIPE  # a closed stdout/stderr (a reader killed with us) must not stop the cleanup
+    # the workflow first (it cancels its jobs), then every job still queued or running
+    if [ -n "$RUN_PID" ] && kill -0 "$RUN_PID" 2>/dev/null; then
+        kill "$RUN_PID" 2>/dev/null
+        for _ in $(seq 100); do kill -0 "$RUN_PID" 2>/dev/null || break; sleep 0.2; done
+        kill -9 "$RUN_PID" 2>/dev/null
+    fi
+    if [ -n "${SLURM_CONF:-}" ] && [ ${#PIDS[@]} -gt 1 ]; then
+        scancel --quiet --partition=test 2>/dev/null
+        for _ in $(seq 50); do
+            [ -z "$(squeue -h -o %i 2>/dev/null)" ] && break; sleep 0.2
+        done
+    fi
     # stop the daemons this script started, by their own pids, newest first
     for (( i=${#PIDS[@]}-1; i>=0; i-- )); do
         kill "${PIDS[$i]}" 2>/dev/null
@@ -37,6 +50,15 @@ cleanup() {
         for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
         kill -9 "$pid" 2>/dev/null
     done
+    # what the cluster started and left (job steps of a killed slurmd): every process whose
+    # environment carries this cluster's SLURM_CONF, except this script
+    if [ -n "${SLURM_CONF:-}" ]; then
+        for env in /proc/[0-9]*/environ; do
+            pid=${env#/proc/}; pid=${pid%/environ}
+            [ "$pid" = "$$" ] && continue
+            grep -qzx "SLURM_CONF=$SLURM_CONF" "$env" 2>/dev/null && kill -9 "$pid" 2>/dev/null
+        done
+    fi
     if [ $rc -ne 0 ] && [ $rc -ne 77 ]; then
         for f in "$STATE"/log/*.log; do [ -f "$f" ] && { echo "--- $f"; tail -n 20 "$f"; }; done >&2
         for f in "$STATE"/work/.snakemake/slurm_logs/*/*/*.log; do
@@ -153,17 +175,20 @@ start=$(date +%s.%N)
 # shellcheck disable=SC2086
 # this cluster keeps no accounting database (sacct has nothing), so job states come from squeue;
 # snakemake waits for its jobs on SIGTERM, hence the KILL 20 s after the timeout
+# (in the background, so that a TERM or INT to this script is handled at once, not after it)
 timeout -k 20 "$TIMEOUT" snakemake --profile profiles/slurm --slurm-status-command squeue \
-    ${PINSTT_SLURM_SNAKEMAKE_ARGS:-} "$@" \
-    >"$STATE/log/snakemake.log" 2>&1 || { tail -n 40 "$STATE/log/snakemake.log" >&2; exit 1; }
+    ${PINSTT_SLURM_SNAKEMAKE_ARGS:-} "$@" >"$STATE/log/snakemake.log" 2>&1 &
+RUN_PID=$!
+wait "$RUN_PID" || { tail -n 40 "$STATE/log/snakemake.log" >&2; exit 1; }
+RUN_PID=
 end=$(date +%s.%N)
 submitted=$(grep -cE 'has been submitted with SLURM jobid' "$STATE/log/snakemake.log" || true)
 [ "$submitted" -gt 0 ] || { log "no job went through sbatch"; exit 1; }
 log "$submitted jobs via SLURM; wall $(python -c "print(f'{$end - $start:.1f}')") s"
 
-# every target exists; every certificate made passed
+# every file target exists (a name without a slash is a rule, e.g. sweep); every certificate passed
 for target in "$@"; do
-    [ -e "$target" ] || { log "missing $target"; exit 1; }
+    [[ "$target" != */* ]] || [ -e "$target" ] || { log "missing $target"; exit 1; }
 done
 for cert in $(find artifacts -name certificate.json); do
     python - "$cert" <<'EOF' || exit 1
