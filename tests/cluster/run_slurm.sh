@@ -18,6 +18,7 @@
 set -euo pipefail
 
 REPO=$(cd "$(dirname "$0")/../.." && pwd)
+export PATH="$PATH:/usr/sbin:/sbin"  # the daemons live in sbin, which a plain user PATH lacks
 TIMEOUT=${PINSTT_SLURM_TIMEOUT:-420}
 STATE=$(mktemp -d "${TMPDIR:-/tmp}/pinstt-slurm.XXXXXX")
 PIDS=()
