@@ -13,3 +13,5 @@ cases:
 # extra arguments for `pinstt train` (e.g. "--quiet": without it the log gets a plain progress
 # line every few seconds and one at the end)
 train_args: ""
+# the sweep built by `snakemake sweep` (workflow/rules/sweep.smk)
+sweep: config/sweep.yaml
