@@ -152,7 +152,7 @@ def _read_json(path: Path) -> dict[str, Any] | None:
 
 def _failed_stage(folder: Path) -> str:
     """Which stage stopped a variant (its log is kept on failure), or where it was not built yet."""
-    for stage, artifact in (("sample", "collocation.npz"), ("train", "tube.pt"),
+    for stage, artifact in (("sample", "collocation.npz"), ("train", "tube.npz"),
                             ("verify", "certificate.json"), ("export", "verified.onnx")):
         if not (folder / artifact).exists():
             ran = (folder / "logs" / f"{stage}.log").exists()

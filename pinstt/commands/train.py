@@ -1,4 +1,4 @@
-"""`pinstt train`: train the tube network of a case -> tube.pt (+ an MCAP training log)."""
+"""`pinstt train`: train the tube network of a case -> tube.npz (+ an MCAP training log)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pinstt.artifacts import make_meta
 from pinstt.commands.common import (add_case_argument, case_inputs, check_outputs, check_upstream,
                                     load_case_and_spec)
 from pinstt.config import CaseConfig
-from pinstt.errors import ArtifactError, InfeasibleError
+from pinstt.errors import ArtifactError, InfeasibleError, NoTubeFoundError
 from pinstt.stl.ir import Spec
 from pinstt.tube.collocation import Collocation, read_collocation
 from pinstt.tube.store import save_tube
@@ -22,7 +22,7 @@ from pinstt.tube.train import TrainReport, train
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_case_argument(parser)
     parser.add_argument("--collocation", required=True, type=Path, help="collocation.npz")
-    parser.add_argument("-o", "--output", required=True, type=Path, help="tube.pt to write")
+    parser.add_argument("-o", "--output", required=True, type=Path, help="tube.npz to write")
     parser.add_argument("--log", type=Path, help="MCAP training log (default: beside the output)")
     parser.add_argument("--seed", type=int, help="override training.seed")
     parser.add_argument("--plan", type=Path, help="plan.npz of 'pinstt plan' (for warm_start: plan)")
@@ -69,11 +69,12 @@ def run(args: argparse.Namespace) -> int:
     seed = int(case.training["seed"])
     try:
         net, report = train(spec, case, coll, progress=not args.quiet, plan=args.plan)
-    except InfeasibleError as exc:
+    except (InfeasibleError, NoTubeFoundError) as exc:
         report = getattr(exc, "report", None)
-        if report is not None:
+        if report is not None:  # the log of a failed run stays for review
+            outcome = "infeasible" if isinstance(exc, InfeasibleError) else "no tube found"
             meta = make_meta("log", {**inputs, "collocation": args.collocation}, seed=seed,
-                             stage="train", outcome="infeasible")
+                             stage="train", outcome=outcome)
             write_training_log(log_path, report, meta)
         raise
     meta = make_meta("tube", {**inputs, "collocation": args.collocation}, seed=seed,

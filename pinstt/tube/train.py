@@ -5,8 +5,10 @@ of the tube inflated exactly as the verifier inflates it, or the paper's sampled
 the margin eta_hat = -L eps), L3 ``||dc/dt|| <= L_c``, L4 ``|dr/dt| <= L_r`` (analytic
 derivatives), and the start condition ``||x0 - c(0)|| <= r(0) - margin``. Early epochs use a
 smooth (log-sum-exp) robustness whose temperature decays to zero, so every part of the task
-pulls on the tube; training stops as soon as every hinge of the exact loss is zero. When the
-loss stalls above zero the task is declared infeasible (InfeasibleError, exit 3).
+pulls on the tube; training stops as soon as every hinge of the exact loss is zero. A task is
+declared infeasible (InfeasibleError, exit 3) only with a proof, the reachability bound checked
+before training; a loss that stalls above zero is "no tube found" (NoTubeFoundError, exit 7),
+with each remaining term, the target it was held to and the settings to change.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ import numpy as np
 import torch
 
 from pinstt.config import CaseConfig
-from pinstt.errors import ConfigError, InfeasibleError
+from pinstt.errors import ConfigError, InfeasibleError, NoTubeFoundError
+from pinstt.progress import Progress
 from pinstt.stl import ir
 from pinstt.stl.backend import TorchOps
 from pinstt.stl.semantics import robustness
@@ -29,6 +32,8 @@ from pinstt.stl.tube_bounds import tube_robustness
 from pinstt.tube.collocation import Collocation, unit_sphere
 from pinstt.tube.goals import training_goals
 from pinstt.tube.network import TubeNet
+from pinstt.tube.optim import Adam, ReduceOnPlateau
+from pinstt.tube.reach import reach_upper_bound
 from pinstt.tube.task import initial_state, theorem_lipschitz  # noqa: F401 - re-exported
 from pinstt.tube.soft import SoftTorchOps
 
@@ -262,49 +267,41 @@ def _start_velocity_target(case: CaseConfig, spec: ir.Spec, dtype: torch.dtype
             torch.as_tensor(p_v / 2, dtype=dtype))
 
 
-def _progress(epoch: int, terms: dict[str, float], rho: float, stream: Any) -> None:
-    parts = " ".join(f"{k}={v:.2e}" for k, v in terms.items())
-    stream.write(f"\r  epoch {epoch:5d}  worst robustness {rho:+.4f}  {parts}   ")
-    stream.flush()
-
-
 def reachability_bound(spec: ir.Spec, case: CaseConfig, coll: Collocation) -> float:
     """An upper bound of the robustness of every signal within (L_c + L_r) t of x0.
 
     Any tube that contains x0 at t = 0 and moves within the rate limits contains a signal
     staying in ``B(x0, (L_c + L_r) t)`` (its point nearest x0), and that signal must satisfy
     the task. So if even the best signal of that reach set cannot (upper bound < 0), the task is
-    infeasible at the declared limits, and training need not start. Balls are inflated over each
-    grid cell so the grid value bounds continuous time.
+    infeasible at the declared limits, and training need not start (:mod:`pinstt.tube.reach`).
     """
     rate = float(case.tube["L_c"]) + float(case.tube["L_r"])
-    x0 = initial_state(spec, case)
-    c = np.broadcast_to(x0, (coll.t.size, x0.size))
-    reach = rate * coll.t + rate * coll.spacing / 2
-    r = np.repeat(reach[:, None], spec.layout.n_agents, axis=1)
-    return float(tube_robustness(spec, c, r, coll.spacing).hi)
+    return reach_upper_bound(spec, initial_state(spec, case), rate, coll.t, coll.spacing)
 
 
 def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, coll: Collocation) -> None:
-    """Raise InfeasibleError at once when :func:`reachability_bound` is negative."""
+    """Raise InfeasibleError (a proof) at once when :func:`reachability_bound` is negative."""
     best_possible = reachability_bound(spec, case, coll)
     if best_possible >= 0:
         return
     rate = float(case.tube["L_c"]) + float(case.tube["L_r"])
     error = InfeasibleError(
-        "specification cannot be achieved within the declared limits: no signal that starts "
-        f"at the initial state and moves at most L_c + L_r = {rate:g} m/s can satisfy it (its "
-        f"robustness is at most {best_possible:+.4f}). Move the targets, widen the time "
-        "windows, or raise tube.L_c / tube.L_r (and the robot limits they rest on).")
+        "infeasible: specification cannot be achieved within the declared limits (proof: the "
+        "reachability bound): no signal that starts at the initial state and moves at most "
+        f"L_c + L_r = {rate:g} m/s can satisfy it (its robustness is at most "
+        f"{best_possible:+.4f}). Move the targets, widen the time windows, or raise tube.L_c / "
+        "tube.L_r (and the robot limits they rest on).")
     error.report = TrainReport(0, 0.0, {}, best_possible, 0.0, 0.0,  # type: ignore[attr-defined]
                                [{"epoch": 0, "reachability_upper_bound": best_possible}])
     raise error
 
 
 def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool = True,
-          stream: Any = sys.stderr, plan: Any = None) -> tuple[TubeNet, TrainReport]:
-    """Train a tube for ``spec``; raise InfeasibleError when the loss stalls above zero."""
+          stream: Any = None, plan: Any = None) -> tuple[TubeNet, TrainReport]:
+    """Train a tube for ``spec``. InfeasibleError only with a proof (the reachability bound,
+    before training); NoTubeFoundError when training ends with a loss term still positive."""
     settings = case.training
+    stream = sys.stderr if stream is None else stream  # the stderr of now, not of the import
     refuse_if_unreachable(spec, case, coll)
     torch.set_num_threads(int(settings["threads"]))
     torch.manual_seed(int(settings["seed"]))
@@ -318,10 +315,10 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     objective = TubeObjective(spec, case, coll, dtype)
     lip = objective.lipschitz
     weights = {"start_velocity": 1.0, "tracking": 1.0, **settings["weights"]}
-    opt = torch.optim.Adam(net.parameters(), lr=float(settings["learning_rate"]))
+    opt = Adam(net.parameters(), lr=float(settings["learning_rate"]))
     # halve the step when the exact loss plateaus: hinges then settle at exactly zero
-    plateau = torch.optim.lr_scheduler.ReduceLROnPlateau(
-        opt, factor=0.5, patience=max(1, int(settings["patience"]) // 5), threshold=1e-3)
+    plateau = ReduceOnPlateau(opt, factor=0.5, patience=max(1, int(settings["patience"]) // 5),
+                              threshold=1e-3)
     # soft_temperature is relative to the workspace size: gaps between sub-formulas are
     # metres apart, and log-sum-exp only mixes terms within a few temperatures of each other
     temperature = float(settings["soft_temperature"]) * float(np.max(net.c_scale.numpy()))
@@ -329,55 +326,56 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     best, stall, history, snapshots = math.inf, 0, [], []
     max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])
     epoch = 0
+    stopped = f"training.max_epochs = {max_epochs} was reached"
     exact_terms: dict[str, float] = {}
     rho_exact = -math.inf
-    for epoch in range(1, max_epochs + 1):
-        soft = temperature * (decay ** epoch)
-        soft = soft if soft > 1e-3 else 0.0
-        opt.zero_grad(set_to_none=True)
-        terms, rho = objective.terms(net, soft)
-        loss = sum(float(weights[k]) * v for k, v in terms.items())
-        if soft:
-            # the exact loss decides when to stop; during the smooth phase check it only every
-            # few epochs, or when the smooth loss itself is already zero
-            if epoch % EXACT_EVERY and float(loss.detach()) > 0:
-                loss.backward()
-                opt.step()
-                continue
-            with torch.no_grad():
-                exact, rho_e = objective.terms(net, 0.0)
-        else:
-            exact, rho_e = terms, rho
-        exact_terms = {k: float(v.detach()) for k, v in exact.items()}
-        rho_exact = float(rho_e.detach())
-        total = sum(float(weights[k]) * v for k, v in exact_terms.items())
-        history.append({"epoch": epoch, "loss": total, "robustness": rho_exact, **exact_terms})
-        if epoch % SNAPSHOT_EVERY < EXACT_EVERY and (not snapshots or snapshots[-1]["epoch"] < epoch - EXACT_EVERY):
-            snapshots.append(_snapshot(net, epoch))
-        if progress and epoch % 25 < EXACT_EVERY:
-            _progress(epoch, exact_terms, rho_exact, stream)
-        if total == 0.0:
-            break
-        if not soft:
-            plateau.step(total)
-        if total < best * (1 - 1e-3):
-            best, stall = total, 0
-        elif not soft:
-            stall += 1
-            if stall >= patience:
+    bar = Progress(max_epochs, "train", unit="epoch", enabled=progress, stream=stream)
+    with bar:  # a bar on a terminal, a plain line every few seconds in a log
+        for epoch in range(1, max_epochs + 1):
+            soft = temperature * (decay ** epoch)
+            soft = soft if soft > 1e-3 else 0.0
+            opt.zero_grad(set_to_none=True)
+            terms, rho = objective.terms(net, soft)
+            loss = sum(float(weights[k]) * v for k, v in terms.items())
+            if soft:
+                # the exact loss decides when to stop; during the smooth phase check it only every
+                # few epochs, or when the smooth loss itself is already zero
+                if epoch % EXACT_EVERY and float(loss.detach()) > 0:
+                    loss.backward()
+                    opt.step()
+                    continue
+                with torch.no_grad():
+                    exact, rho_e = objective.terms(net, 0.0)
+            else:
+                exact, rho_e = terms, rho
+            exact_terms = {k: float(v.detach()) for k, v in exact.items()}
+            rho_exact = float(rho_e.detach())
+            total = sum(float(weights[k]) * v for k, v in exact_terms.items())
+            history.append({"epoch": epoch, "loss": total, "robustness": rho_exact, **exact_terms})
+            if epoch % SNAPSHOT_EVERY < EXACT_EVERY and (not snapshots or snapshots[-1]["epoch"] < epoch - EXACT_EVERY):
+                snapshots.append(_snapshot(net, epoch))
+            bar.set(epoch, f"loss {total:.3g}, worst robustness {rho_exact:+.4f}")
+            if total == 0.0:
                 break
-        loss.backward()
-        opt.step()
+            if not soft:
+                plateau.step(total)
+            if total < best * (1 - 1e-3):
+                best, stall = total, 0
+            elif not soft:
+                stall += 1
+                if stall >= patience:
+                    stopped = "the loss stopped improving"
+                    break
+            loss.backward()
+            opt.step()
+        bar.set(epoch)
     seconds = time.perf_counter() - t0
-    if progress:
-        _progress(epoch, exact_terms, rho_exact, stream)
-        stream.write("\n")
     snapshots.append(_snapshot(net, epoch))
     report = TrainReport(epoch, seconds, exact_terms, rho_exact, objective.eta_hat, lip, history,
                          snapshots)
     if any(v > 0 for v in exact_terms.values()):
-        worst = max(exact_terms, key=lambda k: float(weights[k]) * exact_terms[k])
-        error = InfeasibleError(_infeasible_message(worst, exact_terms, rho_exact, objective, epoch))
+        error = NoTubeFoundError(no_tube_message(exact_terms, rho_exact, objective, epoch,
+                                                 stopped))
         error.report = report  # type: ignore[attr-defined]
         raise error
     return net, report
@@ -395,23 +393,59 @@ def _snapshot(net: TubeNet, epoch: int, points: int = 101) -> dict[str, Any]:
     return {"epoch": epoch, "t": t.tolist(), "c": c.tolist(), "r": r.tolist()}
 
 
-def _infeasible_message(worst: str, terms: dict[str, float], rho: float, obj: TubeObjective,
-                        epochs: int) -> str:
-    detail = {
-        "robustness": f"the tube's worst-case robustness stays at {rho:+.4f}, below the required "
-                      f"{obj.delta - obj.eta_hat:+.4f} (short by {terms['robustness']:.4f})",
-        "speed": f"the centre speed exceeds L_c = {obj.l_c:g} (mean excess {terms['speed']:.4f} m/s)",
-        "radius_rate": f"|dr/dt| exceeds L_r = {obj.l_r:g} (mean excess {terms['radius_rate']:.4f})",
-        "start": f"the initial state is not inside the tube at t = 0 by {terms['start']:.4f}",
-        "radius": f"the radius leaves its bounds (mean excess {terms['radius']:.4f})",
-        "tracking": f"the tube's reference rate or speed exceeds what the tracking proof allows "
-                    f"(mean excess {terms.get('tracking', 0.0):.4f}; see 'pinstt design')",
-        "start_velocity": f"the tube's initial velocity is not within p_v / 2 of the robot's "
-                          f"(excess {terms.get('start_velocity', 0.0):.4f} m/s; widen controller.p_v)",
+def term_targets(obj: TubeObjective, terms: dict[str, float], rho: float) -> dict[str, str]:
+    """For each loss term: what it measures against the target training held it to."""
+    keep = 1.0 - float(obj.case.tube["rate_margin"])
+    targets = {
+        "robustness": f"the worst-case robustness lower bound {rho:+.4g} must reach delta"
+                      f"{' - eta_hat' if obj.eta_hat else ''} = {obj.delta - obj.eta_hat:.4g} m "
+                      f"(short by {terms.get('robustness', 0.0):.4g} in all)",
+        "speed": f"each agent's ||dc_i/dt|| must stay within (1 - rate_margin)·L_c = "
+                 f"{keep:g}·{obj.l_c:g} = {obj.speed_limit:.4g} m/s (mean excess "
+                 f"{terms.get('speed', 0.0):.3g} m/s)",
+        "radius_rate": f"|dr/dt| must stay within (1 - rate_margin)·L_r = {keep:g}·{obj.l_r:g} = "
+                       f"{obj.rate_limit:.4g} m/s (mean excess {terms.get('radius_rate', 0.0):.3g})",
+        "radius": f"r must stay within [r_min, r_max] = [{obj.r_min:g}, "
+                  f"{'none' if obj.r_max is None else f'{float(obj.r_max):g}'}] m (mean excess "
+                  f"{terms.get('radius', 0.0):.3g} m)",
+        "start": f"||x0 - c(0)|| must be at most {obj.start_fraction:.3g}·r(0) - start_margin "
+                 f"({obj.start_margin:g} m) (short by {terms.get('start', 0.0):.3g} m)",
+        "tracking": f"the tube's reference rate and velocity must stay within (1 - rate_margin) "
+                    f"= {keep:g} of the drift budget and of the velocity limit the tracking proof "
+                    f"allows (mean excess {terms.get('tracking', 0.0):.3g}; 'pinstt design' prints "
+                    "the budget)",
+        "start_velocity": "the tube's initial reference velocity must be within p_v/2 = "
+                          + (f"{obj.start_velocity[2].tolist()}" if obj.start_velocity else "-")
+                          + f" m/s of the robot's (excess {terms.get('start_velocity', 0.0):.3g})",
     }
+    return {k: targets[k] for k in terms if k in targets}
+
+
+#: the settings that change what each term asks of the tube, or how hard training tries
+TERM_SETTINGS = {
+    "robustness": "tube.delta, tube.r_min, training.warm_start (plan or waypoints), "
+                  "training.learning_rate / soft_temperature",
+    "speed": "tube.L_c (within the robot's velocity limit), tube.rate_margin",
+    "radius_rate": "tube.L_r, tube.rate_margin",
+    "radius": "tube.r_min, tube.r_max",
+    "start": "tube.start_margin, system.initial_state"
+             ", controller.kappa (the feedforward law allows e_x(0) <= 1/kappa)",
+    "tracking": "system.torque_limit / velocity_limit, controller.p_v / q_v / mu_v / kappa, "
+                "tube.r_min (see 'pinstt design')",
+    "start_velocity": "controller.p_v, system.initial_velocity",
+}
+
+
+def no_tube_message(terms: dict[str, float], rho: float, obj: TubeObjective, epochs: int,
+                    stopped: str) -> str:
+    """The 'no tube found' message: each positive term, its target, the settings to change."""
     positive = sorted((k for k, v in terms.items() if v > 0), key=lambda k: -terms[k])
-    others = [detail[k] for k in positive if k != worst]
-    also = f"; also {'; '.join(others)}" if others else ""
-    return (f"specification cannot be achieved within the declared limits: {detail[worst]}{also}. "
-            f"The loss stopped improving after {epochs} epochs (term '{worst}' stays positive). "
-            "Relax the task or raise the limits (tube.L_c, tube.L_r), or give training more epochs.")
+    targets = term_targets(obj, terms, rho)
+    lines = [f"  {k} = {terms[k]:.3g}: {targets.get(k, 'positive')}; change {TERM_SETTINGS.get(k, '-')}"
+             for k in positive]
+    return ("no tube found: training ended after {} epochs ({}) with {} loss term(s) still "
+            "positive:\n{}\nThis is not a proof that the task is infeasible: the one proof pinstt "
+            "has, the reachability bound, does not exclude it. Change the settings named "
+            "above, or let training try longer (training.max_epochs, training.patience) or start "
+            "from a plan (training.warm_start: plan).").format(epochs, stopped, len(positive),
+                                                              "\n".join(lines))
