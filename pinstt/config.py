@@ -68,7 +68,7 @@ SCHEMA: dict[str, Any] = _obj({
         "eta_hat": {"oneOf": [{"const": "paper"}, _NONNEG]},
         "directions": _count(1, 4096),
         "fractions": _count(1, 4096),
-    }, ("L_c", "L_r")),
+    }),
     "training": _obj({
         "optimizer": {"enum": ["adam"]},
         "learning_rate": _POS,
@@ -107,13 +107,16 @@ SCHEMA: dict[str, Any] = _obj({
     "simulation": _obj({"dt": _POS, "rollouts": _count(1, 10**5)}),
     "scenarios": {"type": "object", "additionalProperties": {"type": "object"}},
     "plan": {"type": "object"},  # checked by pinstt/plan/settings.py
-}, ("system", "tube"))
+}, ("system",))
 
 DEFAULTS: dict[str, Any] = {
-    "tube": {"r_min": 0.05, "width": 32, "depth": 2, "activation": "tanh",
-             "robustness": "interval", "grid_spacing": 0.05, "delta": 0.01, "start_margin": 0.01,
+    # L_c, L_r, grid_spacing, width, depth: derived from the limits and the spec on load
+    # (pinstt/derived.py)
+    "tube": {"r_min": 0.05, "activation": "tanh",
+             "robustness": "interval", "delta": 0.01, "start_margin": 0.01,
              "rate_margin": 0.1, "float_tolerance": 1e-3, "directions": 8, "fractions": 3},
-    "training": {"optimizer": "adam", "learning_rate": 0.03, "max_epochs": 5000, "patience": 400,
+    # max_epochs, patience: derived from the horizon on load
+    "training": {"optimizer": "adam", "learning_rate": 0.03,
                  "seed": 0, "threads": 1, "dtype": "float32",
                  "soft_temperature": 0.25, "soft_decay": 0.98,
                  "weights": {"radius": 1.0, "robustness": 1.0, "speed": 1.0, "radius_rate": 1.0,
@@ -199,6 +202,9 @@ def load_case(path: str | Path, *, overrides: dict[str, Any] | None = None) -> C
         data["controller"] = _merge({"psi": DEFAULTS["controller"]["psi"]}, raw.get("controller", {}))
     _default_funnel(data)
     spec_path = path.parent / data.get("spec", path.with_suffix(".stl").name)
+    from pinstt.derived import derive_defaults
+
+    derive_defaults(data, spec_path, path)
     case = CaseConfig(path=path, name=path.stem, spec_path=spec_path, data=data)
     _cross_checks(case)
     return case

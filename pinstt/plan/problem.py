@@ -55,6 +55,30 @@ def speed_limits(spec: ir.Spec, case: CaseConfig,
     return np.minimum(vmax, cap), cap
 
 
+#: share of the tracking proof's drift budget a plan's acceleration may use: the tube fitted
+#: to the plan overshoots its rest-to-rest acceleration steps, and its radius adds its own part
+PLAN_ACCEL_SHARE = 0.6
+
+
+def acceleration_limits(spec: ir.Spec, case: CaseConfig) -> np.ndarray:
+    """Per-axis acceleration bound of the plan: the robot's limit, and for the feedforward law
+    on a point-mass model at most PLAN_ACCEL_SHARE of (1 - rate_margin) times the drift budget
+    'pinstt design' prints, so the tube fitted to the plan can be tracked provably."""
+    amax = flat_limit(case.system.get("acceleration_limit"), spec.layout,
+                      "system.acceleration_limit", case)
+    if case.controller.get("law", "feedforward") != "feedforward" or "p_v" not in case.controller:
+        return amax
+    from pinstt.control.design import drift_budget
+    from pinstt.control.tracking import tracking_setup
+
+    setup = tracking_setup(case, spec)
+    rate = setup.mu_v * (setup.p_v - setup.q_v)
+    budget = drift_budget(setup.q_v, setup, setup.tolerance) - setup.w_bar - rate
+    keep = 1.0 - float(case.tube["rate_margin"])
+    cap = PLAN_ACCEL_SHARE * keep * budget
+    return np.where(cap > 0, np.minimum(amax, cap), amax)
+
+
 def workspace_box(spec: ir.Spec, case: CaseConfig, x0: np.ndarray,
                   vmax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Box of the flat signal for the big-M constants: x0 and every region's bounding box,

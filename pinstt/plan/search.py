@@ -17,8 +17,8 @@ from pinstt.plan import timing
 from pinstt.plan.encoding import Encoding, Problem, count
 from pinstt.plan.geometry import Atoms
 from pinstt.plan.nnf import to_nnf
-from pinstt.plan.problem import (check_step, default_floor, flat_limit, initial_point,
-                                 speed_limits, workspace_box)
+from pinstt.plan.problem import (acceleration_limits, check_step, default_floor,
+                                 initial_point, speed_limits, workspace_box)
 from pinstt.plan.settings import plan_settings
 from pinstt.stl import ir
 from pinstt.stl.semantics import robustness
@@ -76,8 +76,7 @@ def build_problem(spec: ir.Spec, case: CaseConfig, settings: dict[str, Any],
     """The encoding's input for ``case`` with robustness floor ``floor``."""
     x0 = initial_point(spec, case)
     vmax, speed = speed_limits(spec, case, settings)
-    amax = flat_limit(case.system.get("acceleration_limit"), spec.layout,
-                      "system.acceleration_limit", case)
+    amax = acceleration_limits(spec, case)
     lo, hi = workspace_box(spec, case, x0, vmax)
     return Problem(to_nnf(spec.formula), Atoms(spec.layout), float(spec.horizon), x0, vmax, amax,
                    lo, hi, float(floor), delta, speed, spec.layout.agent_dim)

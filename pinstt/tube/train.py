@@ -311,10 +311,14 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
     net = build_network(spec, case).to(dtype)
     t0 = time.perf_counter()  # the warm start counts as training time
-    if settings.get("warm_start"):  # fit the centre to the waypoint path or the plan first
+    # fit the centre to the waypoint path or the plan first; a plan given without a stated
+    # warm start is used (training.warm_start defaults to the plan when there is one)
+    warm = settings.get("warm_start") or ("plan" if plan is not None else None)
+    if warm:
         from pinstt.tube.warm_start import warm_start
 
-        warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan)
+        warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan,
+                   setting=warm)
     objective = TubeObjective(spec, case, coll, dtype)
     lip = objective.lipschitz
     weights = {"start_velocity": 1.0, "tracking": 1.0, **settings["weights"]}

@@ -241,13 +241,14 @@ def plan_radius(margin: float, tube: dict[str, Any]) -> float:
 
 
 def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation, *,
-               stream: Any = None, plan: Any = None) -> WarmStartReport:
+               stream: Any = None, plan: Any = None, setting: Any = None) -> WarmStartReport:
     """Fit ``net`` (in place) to the case's ``training.warm_start`` path (its waypoints, or the
-    planner's plan.npz ``plan`` when the setting is ``plan``); return the residuals."""
+    planner's plan.npz ``plan`` when the setting is ``plan``); ``setting`` overrides the case's
+    (train passes 'plan' for a plan given to a case that states no warm start)."""
     from pinstt.tube.task import initial_state
 
     start = time.perf_counter()
-    settings = case.training["warm_start"]
+    settings = setting if setting is not None else case.training["warm_start"]
     x0 = initial_state(spec, case)
     # a finer grid than the collocation one, so fast moves between grid points are fitted too
     t_np = np.linspace(0.0, spec.horizon, max(len(coll.t), 4 * int(spec.horizon) + 1))
