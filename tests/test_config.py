@@ -43,7 +43,8 @@ def test_defaults_fill_what_the_file_leaves_out(tmp_path: Path) -> None:
     case = load_case(write(tmp_path, MINIMAL))
     assert case.tube["L_c"] == 1 and case.tube["L_r"] == 0.5
     for section in ("training", "controller", "simulation", "scenarios"):
-        assert case.data[section] == DEFAULTS[section]
+        for key, value in DEFAULTS[section].items():  # plus the derived keys (test_derived.py)
+            assert case.data[section][key] == value
     for key, value in DEFAULTS["tube"].items():
         assert case.tube[key] == value
     assert case.spec_path == tmp_path / "task.stl"
@@ -53,7 +54,7 @@ def test_file_values_win_over_defaults_and_merge_nested(tmp_path: Path) -> None:
     text = MINIMAL + "training:\n  seed: 3\n  weights: {speed: 4}\ncontroller: {psi: {gain: 2}}\n"
     case = load_case(write(tmp_path, text))
     assert case.training["seed"] == 3
-    assert case.training["max_epochs"] == DEFAULTS["training"]["max_epochs"]
+    assert case.training["learning_rate"] == DEFAULTS["training"]["learning_rate"]
     assert case.training["weights"]["speed"] == 4
     assert case.training["weights"]["radius"] == DEFAULTS["training"]["weights"]["radius"]
     assert case.controller["psi"] == {"kind": "tanh_cubic", "gain": 2}
@@ -123,8 +124,7 @@ def test_unknown_key(tmp_path: Path, text: str, key: str, words: str) -> None:
     (MINIMAL.replace("initial_state: [0, 0]", "initial_state: 3"), "system.initial_state",
      "not of type 'array'"),
     (MINIMAL + "simulation: {dt: 0}\n", "simulation.dt", "less than or equal to the minimum"),
-    ("system: {model: double_integrator, initial_state: [0]}\n", "(top level)",
-     "'tube' is a required property"),
+    ("tube: {L_c: 1, L_r: 1}\n", "(top level)", "'system' is a required property"),
     ("system: {model: double_integrator}\ntube: {L_c: 1, L_r: 1}\n", "system",
      "'initial_state' is a required property"),
 ])

@@ -9,7 +9,7 @@ from typing import Any
 
 from pinstt.artifacts import make_meta
 from pinstt.commands.common import add_case_argument, case_inputs, load_case_and_spec
-from pinstt.errors import PinsttError
+from pinstt.errors import ConfigError, InfeasibleError, PinsttError, PlanNotFoundError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -20,6 +20,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--segments", type=int, nargs="+", help="override plan.segments")
     parser.add_argument("--floor", type=float, help="override plan.robustness_floor")
     parser.add_argument("--quiet", action="store_true", help="no line per solve")
+    parser.add_argument("--optional", action="store_true",
+                        help="when no plan is found (or the encoding cannot express the spec), "
+                             "write a plan.npz that says so and exit 0: training then starts "
+                             "without a warm start (the workflow's default warm start)")
 
 
 def _attempts(attempts: list[Any]) -> list[dict[str, Any]]:
@@ -60,7 +64,14 @@ def run(args: argparse.Namespace) -> int:
         if attempts is not None:
             write_plan_log(log_path, make_meta("log", inputs, stage="plan", outcome="no plan"),
                            attempts)
-        raise
+        if not (args.optional and isinstance(exc, (PlanNotFoundError, InfeasibleError,
+                                                   ConfigError))):
+            raise
+        from pinstt.plan.store import write_no_plan
+
+        write_no_plan(args.output, str(exc), make_meta("plan", inputs, seed=None, found=False))
+        print(f"{args.output}: no plan ({exc}); training starts without a warm start")
+        return 0
     meta = make_meta("plan", inputs, seed=None, segments=result.segments,
                      robustness=result.robustness, robustness_floor=result.floor,
                      check_dt=result.dt, solve_seconds=round(result.seconds, 4),

@@ -63,8 +63,14 @@ def run(args: argparse.Namespace) -> int:
     if args.plan is not None:
         from pinstt.plan.store import read_plan
 
-        check_upstream(read_plan(args.plan)[1], args.plan, inputs)
+        stored, plan_meta = read_plan(args.plan)
+        check_upstream(plan_meta, args.plan, inputs)
         inputs = {**inputs, "plan": args.plan}
+        if stored is None:  # 'pinstt plan --optional' found none: start without a warm start
+            if case.training.get("warm_start") == "plan":
+                raise ArtifactError(f"{args.plan}: holds no plan (the planner found none) but "
+                                    f"{case.path} asks for training.warm_start: plan")
+            args.plan = None
     log_path = args.log or args.output.with_suffix(".train.mcap")
     seed = int(case.training["seed"])
     try:

@@ -34,6 +34,7 @@ rule plan:
         plan="artifacts/{case}/plan.npz",
     params:
         format=FORMAT_VERSIONS["plan"],
+        optional=plan_optional,
     log:
         text="artifacts/{case}/logs/plan.log",
         mcap="artifacts/{case}/logs/plan.mcap",
@@ -45,7 +46,7 @@ rule plan:
         runtime=10,
     shell:
         "pinstt plan --case {input.settings} -o {output.plan} --log {log.mcap} "
-        "2>&1 | tee {log.text}"
+        "{params.optional} 2>&1 | tee {log.text}"
 
 
 rule train:
