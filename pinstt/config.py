@@ -115,10 +115,11 @@ DEFAULTS: dict[str, Any] = {
     "tube": {"r_min": 0.05, "activation": "tanh",
              "robustness": "interval", "delta": 0.01, "start_margin": 0.01,
              "rate_margin": 0.1, "float_tolerance": 1e-3, "directions": 8, "fractions": 3},
-    # max_epochs, patience: derived from the horizon on load
-    "training": {"optimizer": "adam", "learning_rate": 0.03,
+    # max_epochs, patience: derived from the horizon on load; learning_rate, soft_temperature:
+    # by whether training starts from a warm start (pinstt.derived.schedule)
+    "training": {"optimizer": "adam",
                  "seed": 0, "threads": 1, "dtype": "float32",
-                 "soft_temperature": 0.25, "soft_decay": 0.98,
+                 "soft_decay": 0.98,
                  "weights": {"radius": 1.0, "robustness": 1.0, "speed": 1.0, "radius_rate": 1.0,
                              "start": 1.0}},
     "controller": {"psi": {"kind": "tanh_cubic", "gain": 5.0}, "law": "feedforward",

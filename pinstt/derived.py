@@ -9,7 +9,9 @@ and the parsed spec, so a user states only the limits, x0 and the formula, and e
 * ``tube.grid_spacing``: the largest round divisor of every interval bound and the horizon that
   keeps the verifier's inflation ``(L_c + L_r) D / 2`` small against the regions;
 * ``tube.width``, ``tube.depth``: from the horizon (a longer task has more turns to bend along);
-* ``training.max_epochs``, ``training.patience``: from the horizon.
+* ``training.max_epochs``, ``training.patience``: from the horizon;
+* ``training.learning_rate``, ``training.soft_temperature``: by whether training starts from a
+  warm start (a plan or waypoints), which only ``pinstt train`` knows (:func:`schedule`).
 """
 
 from __future__ import annotations
@@ -36,6 +38,25 @@ INFLATION_SHARE = 0.1
 MIN_CELLS = 200
 #: horizons up to this many seconds get the small network, longer ones the larger
 LONG_TASK = 100.0
+
+
+#: a cold start: a large step and a smooth robustness, so every part of the task pulls at once
+COLD_LEARNING_RATE, COLD_SOFT_TEMPERATURE = 0.03, 0.25
+#: after a warm start: a small step that keeps the fit (Adam's first steps move every weight by
+#: about the step) and the exact robustness, whose gradient the fitted tube already follows
+WARM_LEARNING_RATE, WARM_SOFT_TEMPERATURE = 0.003, 0.0
+
+
+def schedule(training: dict[str, Any], warm: bool) -> tuple[float, float]:
+    """(learning_rate, soft_temperature) of training: the stated ones, else the cold or warm
+    defaults."""
+    lr = training.get("learning_rate")
+    temp = training.get("soft_temperature")
+    if lr is None:
+        lr = WARM_LEARNING_RATE if warm else COLD_LEARNING_RATE
+    if temp is None:
+        temp = WARM_SOFT_TEMPERATURE if warm else COLD_SOFT_TEMPERATURE
+    return float(lr), float(temp)
 
 
 def _parse(spec_path: Path) -> Any:

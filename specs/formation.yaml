@@ -14,12 +14,10 @@ system:
   acceleration_limit: 1.0
   disturbance_bound: 0.1
   initial_state: [1.41421356, 0, 0, 1.41421356, -1.41421356, 0, 0, -1.41421356]
-  initial_velocity: [0, 0, 0, 0, 0, 0, 0, 0]
 tube:
   L_c: 0.4
   L_r: 0.05
   r_min: 0.02
-  float_tolerance: 1.0e-3       # covers the proven float32 error bound of the exported model (pinstt export prints it)
   grid_spacing: 0.1
   rate_margin: 0.05
   width: 64
@@ -30,7 +28,6 @@ training:
   max_epochs: 6000
   patience: 1000
   learning_rate: 0.0003
-  soft_temperature: 0.0
   # The diamond shrinks to 0.6 to pass between the obstacles at (5, 2) and (2, 5), goes east
   # of the one at (8, 8) (the formation cannot straddle it) and grows back to 1 at the goal.
   warm_start:
@@ -50,8 +47,5 @@ training:
       - {t: 85.0, formation: {centre: [10.76, 8.24], scale: 0.6}}
       - {t: 100.2, formation: {centre: [12.0, 10.6], scale: 0.85}}
       - {t: 118.5, formation: {centre: [13, 13], scale: 1.0}}
-controller:                     # funnel p_v = q_v: the default, 3 steps of the largest
-  psi: {kind: tanh_cubic, gain: 5}   # one-step velocity change (docs/tracking-proof.md)
-  law: feedforward
 scenarios:
   nominal: {disturbance: none}

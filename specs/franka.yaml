@@ -11,7 +11,6 @@ tube:
   L_c: 0.25
   L_r: 0.05
   r_min: 0.02
-  float_tolerance: 1.0e-3       # covers the proven float32 error bound of the exported model (pinstt export prints it)
   grid_spacing: 0.05         # divides 18, 23, 120, 143; inflation (L_c + L_r) D / 2 = 7.5 mm
   rate_margin: 0.05
   width: 128
@@ -22,7 +21,6 @@ training:
   max_epochs: 4000
   patience: 800
   learning_rate: 0.0002
-  soft_temperature: 0.0
   # Every touch of T1 obliges a visit of T2 *and* of S 18-23 s later, S obliges T1, T2 obliges
   # T3 and T3 obliges T1 (specs/franka.stl), so the visits come in clusters ~21 s apart:
   # {S} at 0, {T1} ~22, {T2, S} ~42, {T3, T1} ~62, {T1, T2, S} ~83, all four ~100-110 and all

@@ -7,12 +7,10 @@ system:
   acceleration_limit: 0.5
   disturbance_bound: 0.1
   initial_state: [0.5, 0.5]
-  initial_velocity: [0, 0]
 tube:
   L_c: 0.08
   L_r: 0.01
   r_min: 0.03
-  float_tolerance: 1.0e-3       # covers the proven float32 error bound of the exported model (pinstt export prints it)
   grid_spacing: 0.5
   width: 64
   depth: 3
@@ -22,7 +20,6 @@ training:
   max_epochs: 6000
   patience: 1000
   learning_rate: 0.0003      # small: training starts from the warm start's fit
-  soft_temperature: 0.0
   # Every touch of S, T1 or T2 before t = 280 creates an obligation 60-80 s later, and the
   # obstacles sit across the straight lines between the targets. Start from the path
   # S -> T1 (72 s) -> T2 (142 s) -> T1 (211 s) -> T2 (285.5 s: first touched after 280, so it
@@ -55,9 +52,6 @@ training:
       - {t: 305, at: [1.3, 2.75]}
       - {t: 325, at: [2.1, 2.9]}
       - {t: 345, at: Goal, hold: 20}
-controller:                     # funnel p_v = q_v: the default, 3 steps of the largest
-  psi: {kind: tanh_cubic, gain: 5}   # one-step velocity change (docs/tracking-proof.md)
-  law: feedforward
 scenarios:
   nominal: {disturbance: none}
   random: {disturbance: random, bound: 0.05, seed: 1}

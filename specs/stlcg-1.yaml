@@ -8,16 +8,9 @@ system:
   acceleration_limit: 0.75
   disturbance_bound: 0.1
   initial_state: [-1, -1]
-  initial_velocity: [0, 0]
 tube:
   L_c: 0.5
   L_r: 0.1
-  r_min: 0.05
-  float_tolerance: 1.0e-3       # covers the proven float32 error bound of the exported model (pinstt export prints it)
-  grid_spacing: 0.05
-controller:                     # funnel p_v = q_v: the default, 3 steps of the largest
-  psi: {kind: tanh_cubic, gain: 5}   # one-step velocity change (docs/tracking-proof.md)
-  law: feedforward
 scenarios:
   nominal: {disturbance: none}
   disturbed: {disturbance: random, bound: 0.1, seed: 1}

@@ -54,7 +54,7 @@ def test_file_values_win_over_defaults_and_merge_nested(tmp_path: Path) -> None:
     text = MINIMAL + "training:\n  seed: 3\n  weights: {speed: 4}\ncontroller: {psi: {gain: 2}}\n"
     case = load_case(write(tmp_path, text))
     assert case.training["seed"] == 3
-    assert case.training["learning_rate"] == DEFAULTS["training"]["learning_rate"]
+    assert case.training["soft_decay"] == DEFAULTS["training"]["soft_decay"]
     assert case.training["weights"]["speed"] == 4
     assert case.training["weights"]["radius"] == DEFAULTS["training"]["weights"]["radius"]
     assert case.controller["psi"] == {"kind": "tanh_cubic", "gain": 2}

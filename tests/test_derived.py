@@ -99,3 +99,16 @@ def test_plan_acceleration_within_tracking_budget(tmp_path: Path) -> None:
     setup = tracking_setup(case, spec)
     budget = drift_budget(setup.q_v, setup, setup.tolerance) - setup.w_bar
     assert np.all(amax < 0.5) and np.all(amax <= budget)
+
+
+def test_plan_cap_does_not_import_torch(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    path = write(tmp_path)
+    code = ("import sys; from pinstt.commands.common import load_case_and_spec; "
+            "from pinstt.plan.problem import acceleration_limits; "
+            f"c, s = load_case_and_spec({str(path)!r}); acceleration_limits(s, c); "
+            "print('torch' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

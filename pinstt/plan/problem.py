@@ -55,27 +55,30 @@ def speed_limits(spec: ir.Spec, case: CaseConfig,
     return np.minimum(vmax, cap), cap
 
 
-#: share of the tracking proof's drift budget a plan's acceleration may use: the tube fitted
-#: to the plan overshoots its rest-to-rest acceleration steps, and its radius adds its own part
-PLAN_ACCEL_SHARE = 0.6
+#: share of the input's margin over the disturbance (feas2's bound) a plan's acceleration may
+#: use: the zero-order hold tightens that bound (see 'pinstt design'), the tube fitted to the plan
+#: overshoots its rest-to-rest acceleration steps, and its radius adds its own part
+PLAN_ACCEL_SHARE = 0.5
 
 
 def acceleration_limits(spec: ir.Spec, case: CaseConfig) -> np.ndarray:
     """Per-axis acceleration bound of the plan: the robot's limit, and for the feedforward law
-    on a point-mass model at most PLAN_ACCEL_SHARE of (1 - rate_margin) times the drift budget
-    'pinstt design' prints, so the tube fitted to the plan can be tracked provably."""
+    at most PLAN_ACCEL_SHARE of (1 - rate_margin) (Psi(1) taubar / m_hi - wbar), feas2's bound on
+    what the tube's reference may use, so the tube fitted to the plan can be tracked provably.
+    (numpy only: the planner does not import torch.)"""
     amax = flat_limit(case.system.get("acceleration_limit"), spec.layout,
                       "system.acceleration_limit", case)
-    if case.controller.get("law", "feedforward") != "feedforward" or "p_v" not in case.controller:
+    if case.controller.get("law", "feedforward") != "feedforward":
         return amax
-    from pinstt.control.design import drift_budget
-    from pinstt.control.tracking import tracking_setup
+    from pinstt.control.psi import make_psi
 
-    setup = tracking_setup(case, spec)
-    rate = setup.mu_v * (setup.p_v - setup.q_v)
-    budget = drift_budget(setup.q_v, setup, setup.tolerance) - setup.w_bar - rate
+    ratio = np.atleast_1d(np.asarray(case.system.get("mass_ratio", 1.0), dtype=float))
+    m_hi = max(1.0, float(np.max(ratio)))
+    w_bar = flat_limit(case.system.get("disturbance_bound", 0.0), spec.layout,
+                       "system.disturbance_bound", case)
     keep = 1.0 - float(case.tube["rate_margin"])
-    cap = PLAN_ACCEL_SHARE * keep * budget
+    margin = make_psi(case.controller.get("psi")).at_one * amax / m_hi - w_bar
+    cap = PLAN_ACCEL_SHARE * keep * margin
     return np.where(cap > 0, np.minimum(amax, cap), amax)
 
 

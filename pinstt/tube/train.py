@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from pinstt.config import CaseConfig
+from pinstt.derived import schedule
 from pinstt.errors import ConfigError, InfeasibleError
 from pinstt.stl import ir
 from pinstt.stl.backend import TorchOps
@@ -322,13 +323,14 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     objective = TubeObjective(spec, case, coll, dtype)
     lip = objective.lipschitz
     weights = {"start_velocity": 1.0, "tracking": 1.0, **settings["weights"]}
-    opt = torch.optim.Adam(net.parameters(), lr=float(settings["learning_rate"]))
+    learning_rate, soft_temperature = schedule(settings, warm=bool(warm))
+    opt = torch.optim.Adam(net.parameters(), lr=learning_rate)
     # halve the step when the exact loss plateaus: hinges then settle at exactly zero
     plateau = torch.optim.lr_scheduler.ReduceLROnPlateau(
         opt, factor=0.5, patience=max(1, int(settings["patience"]) // 5), threshold=1e-3)
     # soft_temperature is relative to the workspace size: gaps between sub-formulas are
     # metres apart, and log-sum-exp only mixes terms within a few temperatures of each other
-    temperature = float(settings["soft_temperature"]) * float(np.max(net.c_scale.numpy()))
+    temperature = soft_temperature * float(np.max(net.c_scale.numpy()))
     decay = float(settings["soft_decay"])
     best, stall, history, snapshots = math.inf, 0, [], []
     max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])

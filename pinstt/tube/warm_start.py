@@ -53,12 +53,16 @@ import numpy as np
 import torch
 
 from pinstt.config import CaseConfig
+from pinstt.derived import COLD_LEARNING_RATE
 from pinstt.errors import ConfigError
 from pinstt.stl import ir
 from pinstt.tube.collocation import Collocation
 from pinstt.tube.network import TubeNet
 
 DEFAULT_EPOCHS = 3000
+#: epochs of the fit to a plan: a few straight segments at bounded acceleration fit quickly, and
+#: training corrects what the fit leaves (benchmarks/new_tasks.py measures the result)
+PLAN_EPOCHS = 1000
 
 
 @dataclass
@@ -258,7 +262,7 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
                               "given: run 'pinstt plan' and pass its plan.npz (pinstt train --plan)")
         target, vel, margin = plan_path(plan, t_np)
         waypoints: list[Waypoint] = []
-        settings = {"radius": plan_radius(margin, case.tube)}
+        settings = {"radius": plan_radius(margin, case.tube), "epochs": PLAN_EPOCHS}
     elif isinstance(settings, dict):
         waypoints = parse_waypoints(spec, case, x0)
         target, vel = hermite_path(waypoints, t_np)
@@ -269,7 +273,8 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
         spread_first_layer(net, float(settings["timescale"]), int(case.training["seed"]))
     epochs = int(settings.get("epochs", DEFAULT_EPOCHS))
     radius = float(settings.get("radius", 1.5 * float(case.tube["r_min"])))
-    lr = float(settings.get("learning_rate", case.training["learning_rate"]))
+    lr = float(settings.get("learning_rate", case.training.get("learning_rate")
+                            or COLD_LEARNING_RATE))
     path_speed = float(np.max(np.linalg.norm(vel, axis=-1)))
     dtype = net.c_scale.dtype
     t = torch.as_tensor(t_np, dtype=dtype)
