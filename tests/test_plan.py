@@ -216,3 +216,41 @@ def test_warm_start_plan_needs_the_plan(tmp_path: Path) -> None:
     assert plan_radius(0.2, {"r_min": 0.05}) == pytest.approx(0.1)
     assert plan_radius(0.02, {"r_min": 0.05}) == pytest.approx(0.06)
     assert plan_radius(0.2, {"r_min": 0.05, "r_max": 0.08}) == pytest.approx(0.072)
+
+
+def test_optional_plan_records_none_and_train_starts_cold(tmp_path: Path, monkeypatch,
+                                                          capsys) -> None:  # noqa: ANN001
+    """``pinstt plan --optional``: no plan found is a plan.npz saying so (exit 0); train given
+    it starts without a warm start, and a case that asks for the plan refuses it."""
+    from pinstt.plan.store import plan_found
+
+    make_case(tmp_path, SEQUENCE)
+    monkeypatch.setattr("pinstt.plan.milp.Model.solve",
+                        lambda self, *a, **k: Solution("unknown", None, 0.1, "Time limit reached"))
+    out = tmp_path / "plan.npz"
+    case = str(tmp_path / "task.yaml")
+    assert main(["plan", "--case", case, "-o", str(out), "--quiet"]) == 6
+    assert main(["plan", "--case", case, "-o", str(out), "--quiet", "--optional"]) == 0
+    assert not plan_found(out) and read_plan(out)[0] is None
+    assert "no plan" in capsys.readouterr().out
+    coll = tmp_path / "coll.npz"
+    assert main(["sample", "--case", case, "-o", str(coll)]) == 0
+    called = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_train(spec, case, coll, **kw):  # noqa: ANN001, ANN003, ANN202
+        called.append(kw["plan"])
+        raise Stop
+
+    monkeypatch.setattr("pinstt.commands.train.train", fake_train)
+    with pytest.raises(Stop):
+        main(["train", "--case", case, "--collocation", str(coll), "-o", str(tmp_path / "t.pt"),
+              "--plan", str(out), "--quiet"])
+    assert called == [None]  # no plan: a cold start
+    (tmp_path / "task.yaml").write_text((tmp_path / "task.yaml").read_text()
+                                        + "training: {warm_start: plan}\n")
+    assert main(["sample", "--case", case, "-o", str(coll)]) == 0
+    assert main(["train", "--case", case, "--collocation", str(coll), "-o",
+                 str(tmp_path / "t.pt"), "--plan", str(out), "--quiet"]) == 2

@@ -275,5 +275,9 @@ def test_a_case_warm_started_from_the_plan_plans_first(tmp_path: Path) -> None:
     assert run.returncode == 0, run.stdout[-3000:]
     assert job_counts(run.stdout) == {"plan": 1, "sample": 1, "train": 1}
     assert "--plan artifacts/planned/plan.npz" in run.stdout
-    plain = snakemake(workdir, "-n", "artifacts/stlfrag-2/tube.pt")
-    assert "plan" not in job_counts(plain.stdout)
+    assert "--optional" not in run.stdout  # a stated plan must be found
+    # no warm start stated: the plan is the default warm start, optional (none found: cold start)
+    plain = snakemake(workdir, "-n", "-p", "artifacts/stlfrag-2/tube.pt")
+    assert job_counts(plain.stdout).get("plan") == 1 and "--optional" in plain.stdout
+    waypoints = snakemake(workdir, "-n", "artifacts/omnibot/tube.pt")
+    assert "plan" not in job_counts(waypoints.stdout)
