@@ -9,7 +9,8 @@ disturbance 0.02 m/s^2). Its .stl and .yaml (only what a user must state: the li
 the formula) are written to a temporary folder, then `pinstt plan`, `sample`, `train` (with
 `--plan` when the planner found one) and `verify` run as separate processes, one thread each.
 Printed per task: the planner's result and time, whether the tube part is certified and the
-tracking proven, the stage times, and the failing check or training's message.
+tracking proven, the stage times (wall, and the CPU time of plan + train + verify: on a shared machine that is
+what the work costs one core), and the failing check or training's message.
 """
 
 from __future__ import annotations
@@ -56,6 +57,7 @@ class Result:
     plan_s: float = 0.0
     train_s: float = 0.0
     verify_s: float = 0.0
+    cpu_s: float = 0.0
     certified: bool = False
     tracking: bool = False
     note: str = ""
@@ -65,6 +67,13 @@ class Result:
     def total_s(self) -> float:
         """plan + train + verify, wall time of the processes."""
         return self.plan_s + self.train_s + self.verify_s
+
+    def add(self, stage: str, wall: float, cpu: float) -> None:
+        """Record a stage's wall time; plan, train and verify also add their CPU time."""
+        self.stage_s[stage] = wall
+        if stage != "sample":
+            setattr(self, f"{stage}_s", wall)
+            self.cpu_s += cpu
 
 
 def box(lo: np.ndarray, hi: np.ndarray) -> str:
@@ -197,10 +206,17 @@ def generate(count: int, seed: int) -> list[Task]:
     return tasks
 
 
-def _run(cmd: list[str], env: dict[str, str]) -> tuple[int, str, float]:
+def _run(cmd: list[str], env: dict[str, str]) -> tuple[int, str, float, float]:
+    """Exit code, output, wall seconds and CPU seconds (user + system) of one process: on a
+    shared machine the CPU time is what the stage costs one core."""
     start = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
-    return proc.returncode, proc.stdout + proc.stderr, time.perf_counter() - start
+    with tempfile.TemporaryFile("w+") as out:
+        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, text=True, env=env)
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        text = out.read()
+    return proc.returncode, text, time.perf_counter() - start, usage.ru_utime + usage.ru_stime
 
 
 def _last_line(text: str) -> str:
@@ -222,14 +238,16 @@ def run_task(task: Task, folder: Path, python: str) -> Result:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     pinstt = [python, "-c", "import sys; from pinstt.cli import main; sys.exit(main())"]
-    rc, text, res.plan_s = _run(pinstt + ["plan", "--case", str(case), "-o", str(out / "plan.npz"),
-                                          "--quiet"], env)
+    rc, text, wall, cpu = _run(pinstt + ["plan", "--case", str(case), "-o",
+                                         str(out / "plan.npz"), "--quiet"], env)
+    res.add("plan", wall, cpu)
     has_plan = rc == 0
     res.plan = "plan" if has_plan else {3: "infeasible", 6: "none"}.get(rc, f"exit {rc}")
     if not has_plan:
         res.note = "plan: " + _last_line(text)[:100]
-    rc, text, res.stage_s["sample"] = _run(pinstt + ["sample", "--case", str(case), "-o",
-                                                     str(out / "collocation.npz")], env)
+    rc, text, wall, cpu = _run(pinstt + ["sample", "--case", str(case), "-o",
+                                         str(out / "collocation.npz")], env)
+    res.add("sample", wall, cpu)
     if rc:
         res.note = "sample: " + _last_line(text)[:100]
         return res
@@ -237,13 +255,15 @@ def run_task(task: Task, folder: Path, python: str) -> Result:
                       "-o", str(out / "tube.pt"), "--quiet"]
     if has_plan:
         train += ["--plan", str(out / "plan.npz")]
-    rc, text, res.train_s = _run(train, env)
+    rc, text, wall, cpu = _run(train, env)
+    res.add("train", wall, cpu)
     if rc:
         res.note = f"train exit {rc}: " + _last_line(text)[:140]
         return res
-    rc, text, res.verify_s = _run(pinstt + ["verify", "--case", str(case), "--tube",
-                                            str(out / "tube.pt"), "-o",
-                                            str(out / "certificate.json")], env)
+    rc, text, wall, cpu = _run(pinstt + ["verify", "--case", str(case), "--tube",
+                                         str(out / "tube.pt"), "-o",
+                                         str(out / "certificate.json")], env)
+    res.add("verify", wall, cpu)
     cert_path = out / "certificate.json"
     if cert_path.exists():
         cert = json.loads(cert_path.read_text())
@@ -262,23 +282,24 @@ def run_task(task: Task, folder: Path, python: str) -> Result:
 def table(results: list[Result]) -> str:
     """The per-task table and the summary line."""
     head = (f"{'task':<16} {'T s':>4} {'plan':<10} {'plan s':>6} {'train s':>7} {'verify s':>8} "
-            f"{'total s':>7} {'tube':<5} {'track':<5} note")
+            f"{'total s':>7} {'cpu s':>6} {'tube':<5} {'track':<5} note")
     rows = [head]
     yes = lambda b: "yes" if b else "no"  # noqa: E731
     for r in results:
         rows.append(f"{r.task.name:<16} {r.task.horizon:>4} {r.plan:<10} {r.plan_s:>6.2f} "
-                    f"{r.train_s:>7.2f} {r.verify_s:>8.2f} {r.total_s:>7.2f} "
+                    f"{r.train_s:>7.2f} {r.verify_s:>8.2f} {r.total_s:>7.2f} {r.cpu_s:>6.2f} "
                     f"{yes(r.certified):<5} {yes(r.tracking):<5} {r.note}")
     planned = [r for r in results if r.plan == "plan"]
     both = [r for r in planned if r.certified and r.tracking]
-    upto80 = [r.total_s for r in results if r.task.horizon <= 80]
-    median = statistics.median(upto80) if upto80 else float("nan")
+    upto80 = [r for r in results if r.task.horizon <= 80]
+    median = statistics.median([r.total_s for r in upto80]) if upto80 else float("nan")
+    cpu = statistics.median([r.cpu_s for r in upto80]) if upto80 else float("nan")
     rows.append(
         f"summary: {len(both)}/{len(planned)} tasks with a plan certified with tracking proven "
         f"on the first run ({sum(r.certified for r in planned)}/{len(planned)} tube part); "
         f"{sum(r.certified for r in results)}/{len(results)} certified overall; median plan + "
-        f"train + verify {median:.2f} s over the {len(upto80)} tasks with T <= 80 s "
-        f"(wall time of the processes, one thread)")
+        f"train + verify {median:.2f} s wall, {cpu:.2f} s CPU, over the {len(upto80)} tasks "
+        f"with T <= 80 s (separate processes, one thread each)")
     return "\n".join(rows)
 
 
