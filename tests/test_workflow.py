@@ -23,6 +23,8 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
 WORKFLOW_FILES = ("Snakefile", "workflow", "config", "specs")
 OFFLINE = ("sample", "train", "verify", "export")
+#: the quadrotor states no warm start: the workflow plans first (its default warm start)
+QUADROTOR = OFFLINE + ("plan",)
 
 #: A task no tube can meet: a goal 100 m away within 1 s at L_c = 0.5 m/s.
 INFEASIBLE_SPEC = """\
@@ -106,8 +108,8 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.Co
 def test_quadrotor_builds_from_nothing(built: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
     workdir, run = built
     assert run.returncode == 0, run.stdout[-5000:]
-    assert job_counts(run.stdout) == {rule: 1 for rule in OFFLINE}
-    assert "4 of 4 steps (100%) done" in run.stdout
+    assert job_counts(run.stdout) == {rule: 1 for rule in QUADROTOR}
+    assert "5 of 5 steps (100%) done" in run.stdout
     art = workdir / "artifacts" / "quadrotor"
     for name in ("collocation.npz", "tube.pt", "certificate.json", "verified.onnx",
                  "logs/sample.mcap", "logs/train.mcap", "logs/verify.mcap", "logs/export.mcap",
@@ -151,7 +153,8 @@ def test_nominal_simulation_and_inspect(built: tuple[Path, subprocess.CompletedP
     assert kinds == {"artifacts/quadrotor/verified.onnx": "onnx",
                      "artifacts/quadrotor/tube.pt": "tube",
                      "artifacts/quadrotor/certificate.json": "certificate",
-                     "artifacts/quadrotor/collocation.npz": "collocation"}
+                     "artifacts/quadrotor/collocation.npz": "collocation",
+                     "artifacts/quadrotor/plan.npz": "plan"}
     leaves = {r["path"]: r["status"] for r in rows if "status" in r}
     assert leaves["specs/quadrotor.stl"] == "matches"
     assert leaves["specs/quadrotor.yaml"] == "matches"
@@ -175,7 +178,7 @@ def test_editing_the_task_reruns_the_chain(built: tuple[Path, subprocess.Complet
         handle.write("# edited by the user\n")
     run = snakemake(copy, "-n", "artifacts/quadrotor/verified.onnx")
     assert run.returncode == 0, run.stdout[-3000:]
-    assert job_counts(run.stdout) == {rule: 1 for rule in OFFLINE}
+    assert job_counts(run.stdout) == {rule: 1 for rule in QUADROTOR}
     assert "This was a dry-run" in run.stdout
 
 
@@ -184,15 +187,18 @@ def test_editing_the_task_reruns_the_chain(built: tuple[Path, subprocess.Complet
 
 
 def expected_all_jobs() -> dict[str, int]:
-    """Jobs of the default target for the shipped config: 4 offline stages per case, and a
-    simulation and a figure folder per scenario."""
+    """Jobs of the default target for the shipped config: 4 offline stages per case, a plan per
+    point-mass case without a stated warm start (or with warm_start: plan), and a simulation and
+    a figure folder per scenario."""
     cases = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())["cases"]
-    scenarios = 0
+    scenarios = plans = 0
     for case in cases:
         settings = yaml.safe_load((ROOT / "specs" / f"{case}.yaml").read_text())
         scenarios += len(settings.get("scenarios") or {"nominal": {}})
-    return {**{rule: len(cases) for rule in OFFLINE}, "simulate": scenarios, "plot": scenarios,
-            "all": 1}
+        warm = (settings.get("training") or {}).get("warm_start")
+        plans += warm == "plan" or (warm is None and settings["system"]["model"] != "franka")
+    return {**{rule: len(cases) for rule in OFFLINE}, "plan": plans, "simulate": scenarios,
+            "plot": scenarios, "all": 1}
 
 
 def test_dry_run_of_all_lists_every_job(tmp_path: Path) -> None:
