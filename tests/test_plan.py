@@ -243,3 +243,41 @@ def test_cli_reports_each_solve_as_a_progress_line(tmp_path: Path, capsys) -> No
     tries = len(schedule(plan_settings(load_case_and_spec(tmp_path / "task.yaml")[0])["segments"]))
     assert re.search(rf"^plan: 1/{tries} solves \(\d+ %\), [\d.]+ s, ETA \d+ s; \d+ segments, "
                      r"floor [\d.e-]+: \w+", err, re.M), err
+
+
+def test_optional_plan_records_none_and_train_starts_cold(tmp_path: Path, monkeypatch,
+                                                          capsys) -> None:  # noqa: ANN001
+    """``pinstt plan --optional``: no plan found is a plan.npz saying so (exit 0); train given
+    it starts without a warm start, and a case that asks for the plan refuses it."""
+    from pinstt.plan.store import plan_found
+
+    make_case(tmp_path, SEQUENCE)
+    monkeypatch.setattr("pinstt.plan.milp.Model.solve",
+                        lambda self, *a, **k: Solution("unknown", None, 0.1, "Time limit reached"))
+    out = tmp_path / "plan.npz"
+    case = str(tmp_path / "task.yaml")
+    assert main(["plan", "--case", case, "-o", str(out), "--quiet"]) == 6
+    assert main(["plan", "--case", case, "-o", str(out), "--quiet", "--optional"]) == 0
+    assert not plan_found(out) and read_plan(out)[0] is None
+    assert "no plan" in capsys.readouterr().out
+    coll = tmp_path / "coll.npz"
+    assert main(["sample", "--case", case, "-o", str(coll)]) == 0
+    called = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_train(spec, case, coll, **kw):  # noqa: ANN001, ANN003, ANN202
+        called.append(kw["plan"])
+        raise Stop
+
+    monkeypatch.setattr("pinstt.commands.train.train", fake_train)
+    with pytest.raises(Stop):
+        main(["train", "--case", case, "--collocation", str(coll), "-o", str(tmp_path / "t.pt"),
+              "--plan", str(out), "--quiet"])
+    assert called == [None]  # no plan: a cold start
+    (tmp_path / "task.yaml").write_text((tmp_path / "task.yaml").read_text()
+                                        + "training: {warm_start: plan}\n")
+    assert main(["sample", "--case", case, "-o", str(coll)]) == 0
+    assert main(["train", "--case", case, "--collocation", str(coll), "-o",
+                 str(tmp_path / "t.pt"), "--plan", str(out), "--quiet"]) == 2

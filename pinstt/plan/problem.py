@@ -55,6 +55,33 @@ def speed_limits(spec: ir.Spec, case: CaseConfig,
     return np.minimum(vmax, cap), cap
 
 
+#: share of the input's margin over the disturbance (feas2's bound) a plan's acceleration may
+#: use: the zero-order hold tightens that bound (see 'pinstt design'), the tube fitted to the plan
+#: overshoots its rest-to-rest acceleration steps, and its radius adds its own part
+PLAN_ACCEL_SHARE = 0.5
+
+
+def acceleration_limits(spec: ir.Spec, case: CaseConfig) -> np.ndarray:
+    """Per-axis acceleration bound of the plan: the robot's limit, and for the feedforward law
+    at most PLAN_ACCEL_SHARE of (1 - rate_margin) (Psi(1) taubar / m_hi - wbar), feas2's bound on
+    what the tube's reference may use, so the tube fitted to the plan can be tracked provably.
+    (numpy only: the planner does not import torch.)"""
+    amax = flat_limit(case.system.get("acceleration_limit"), spec.layout,
+                      "system.acceleration_limit", case)
+    if case.controller.get("law", "feedforward") != "feedforward":
+        return amax
+    from pinstt.control.psi import make_psi
+
+    ratio = np.atleast_1d(np.asarray(case.system.get("mass_ratio", 1.0), dtype=float))
+    m_hi = max(1.0, float(np.max(ratio)))
+    w_bar = flat_limit(case.system.get("disturbance_bound", 0.0), spec.layout,
+                       "system.disturbance_bound", case)
+    keep = 1.0 - float(case.tube["rate_margin"])
+    margin = make_psi(case.controller.get("psi")).at_one * amax / m_hi - w_bar
+    cap = PLAN_ACCEL_SHARE * keep * margin
+    return np.where(cap > 0, np.minimum(amax, cap), amax)
+
+
 def workspace_box(spec: ir.Spec, case: CaseConfig, x0: np.ndarray,
                   vmax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Box of the flat signal for the big-M constants: x0 and every region's bounding box,

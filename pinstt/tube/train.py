@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from pinstt.config import CaseConfig
+from pinstt.derived import schedule
 from pinstt.errors import ConfigError, InfeasibleError, NoTubeFoundError
 from pinstt.progress import Progress
 from pinstt.stl import ir
@@ -308,20 +309,25 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
     net = build_network(spec, case).to(dtype)
     t0 = time.perf_counter()  # the warm start counts as training time
-    if settings.get("warm_start"):  # fit the centre to the waypoint path or the plan first
+    # fit the centre to the waypoint path or the plan first; a plan given without a stated
+    # warm start is used (training.warm_start defaults to the plan when there is one)
+    warm = settings.get("warm_start") or ("plan" if plan is not None else None)
+    if warm:
         from pinstt.tube.warm_start import warm_start
 
-        warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan)
+        warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan,
+                   setting=warm)
     objective = TubeObjective(spec, case, coll, dtype)
     lip = objective.lipschitz
     weights = {"start_velocity": 1.0, "tracking": 1.0, **settings["weights"]}
-    opt = Adam(net.parameters(), lr=float(settings["learning_rate"]))
+    learning_rate, soft_temperature = schedule(settings, warm=bool(warm))
+    opt = Adam(net.parameters(), lr=learning_rate)
     # halve the step when the exact loss plateaus: hinges then settle at exactly zero
     plateau = ReduceOnPlateau(opt, factor=0.5, patience=max(1, int(settings["patience"]) // 5),
                               threshold=1e-3)
     # soft_temperature is relative to the workspace size: gaps between sub-formulas are
     # metres apart, and log-sum-exp only mixes terms within a few temperatures of each other
-    temperature = float(settings["soft_temperature"]) * float(np.max(net.c_scale.numpy()))
+    temperature = soft_temperature * float(np.max(net.c_scale.numpy()))
     decay = float(settings["soft_decay"])
     best, stall, history, snapshots = math.inf, 0, [], []
     max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])

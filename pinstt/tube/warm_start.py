@@ -53,6 +53,7 @@ import numpy as np
 import torch
 
 from pinstt.config import CaseConfig
+from pinstt.derived import COLD_LEARNING_RATE
 from pinstt.errors import ConfigError
 from pinstt.progress import Progress
 from pinstt.stl import ir
@@ -61,6 +62,9 @@ from pinstt.tube.network import TubeNet
 from pinstt.tube.optim import Adam, CosineAnnealing
 
 DEFAULT_EPOCHS = 3000
+#: epochs of the fit to a plan: a few straight segments at bounded acceleration fit quickly, and
+#: training corrects what the fit leaves (benchmarks/new_tasks.py measures the result)
+PLAN_EPOCHS = 1000
 
 
 @dataclass
@@ -243,13 +247,14 @@ def plan_radius(margin: float, tube: dict[str, Any]) -> float:
 
 
 def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation, *,
-               stream: Any = None, plan: Any = None) -> WarmStartReport:
+               stream: Any = None, plan: Any = None, setting: Any = None) -> WarmStartReport:
     """Fit ``net`` (in place) to the case's ``training.warm_start`` path (its waypoints, or the
-    planner's plan.npz ``plan`` when the setting is ``plan``); return the residuals."""
+    planner's plan.npz ``plan`` when the setting is ``plan``); ``setting`` overrides the case's
+    (train passes 'plan' for a plan given to a case that states no warm start)."""
     from pinstt.tube.task import initial_state
 
     start = time.perf_counter()
-    settings = case.training["warm_start"]
+    settings = setting if setting is not None else case.training["warm_start"]
     x0 = initial_state(spec, case)
     # a finer grid than the collocation one, so fast moves between grid points are fitted too
     t_np = np.linspace(0.0, spec.horizon, max(len(coll.t), 4 * int(spec.horizon) + 1))
@@ -259,7 +264,7 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
                               "given: run 'pinstt plan' and pass its plan.npz (pinstt train --plan)")
         target, vel, margin = plan_path(plan, t_np)
         waypoints: list[Waypoint] = []
-        settings = {"radius": plan_radius(margin, case.tube)}
+        settings = {"radius": plan_radius(margin, case.tube), "epochs": PLAN_EPOCHS}
     elif isinstance(settings, dict):
         waypoints = parse_waypoints(spec, case, x0)
         target, vel = hermite_path(waypoints, t_np)
@@ -270,7 +275,8 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
         spread_first_layer(net, float(settings["timescale"]), int(case.training["seed"]))
     epochs = int(settings.get("epochs", DEFAULT_EPOCHS))
     radius = float(settings.get("radius", 1.5 * float(case.tube["r_min"])))
-    lr = float(settings.get("learning_rate", case.training["learning_rate"]))
+    lr = float(settings.get("learning_rate", case.training.get("learning_rate")
+                            or COLD_LEARNING_RATE))
     path_speed = float(np.max(np.linalg.norm(vel, axis=-1)))
     dtype = net.c_scale.dtype
     t = torch.as_tensor(t_np, dtype=dtype)
