@@ -252,7 +252,7 @@ def run_task(task: Task, folder: Path, python: str) -> Result:
         res.note = "sample: " + _last_line(text)[:100]
         return res
     train = pinstt + ["train", "--case", str(case), "--collocation", str(out / "collocation.npz"),
-                      "-o", str(out / "tube.pt"), "--quiet"]
+                      "-o", str(out / "tube.npz"), "--quiet"]
     if has_plan:
         train += ["--plan", str(out / "plan.npz")]
     rc, text, wall, cpu = _run(train, env)
@@ -261,7 +261,7 @@ def run_task(task: Task, folder: Path, python: str) -> Result:
         res.note = f"train exit {rc}: " + _last_line(text)[:140]
         return res
     rc, text, wall, cpu = _run(pinstt + ["verify", "--case", str(case), "--tube",
-                                         str(out / "tube.pt"), "-o",
+                                         str(out / "tube.npz"), "-o",
                                          str(out / "certificate.json")], env)
     res.add("verify", wall, cpu)
     cert_path = out / "certificate.json"
