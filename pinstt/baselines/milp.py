@@ -9,7 +9,7 @@ import numpy as np
 from pinstt.baselines.common import (BaselineResult, PDTracker, Task, fine_reference, open_loop,
                                      result_from_rollout, rollout)
 from pinstt.baselines.stl_milp import MilpPlan, StlMilp
-from pinstt.errors import InfeasibleError
+from pinstt.errors import PlanNotFoundError
 
 STEP = 0.5        # s, the plan's time step (finer steps: see benchmarks/compare_methods.py)
 TIME_LIMIT = 120.0
@@ -22,7 +22,7 @@ def plan(task: Task, step: float = STEP, time_limit: float = TIME_LIMIT) -> tupl
     result = milp.solve(time_limit)
     seconds = time.perf_counter() - start
     if result is None:
-        raise InfeasibleError(f"MILP baseline: no plan for {task.name} within {time_limit:g} s")
+        raise PlanNotFoundError(f"MILP baseline: no plan for {task.name} within {time_limit:g} s")
     return result, seconds
 
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from pinstt.baselines import schedule
 from pinstt.baselines.common import BaselineResult, Task, result_from_rollout, rollout
-from pinstt.errors import InfeasibleError
+from pinstt.errors import PlanNotFoundError
 
 DEGREE = 6
 RADIUS = 0.05
@@ -76,7 +76,7 @@ def synthesise(task: Task, degree: int = DEGREE, time_limit: float = TIME_LIMIT)
     verdict = s.check()
     seconds = time.perf_counter() - start
     if verdict != z3.sat:
-        raise InfeasibleError(f"STT baseline: z3 answered {verdict} for {task.name} "
+        raise PlanNotFoundError(f"STT baseline: z3 answered {verdict} for {task.name} "
                               f"after {seconds:.1f} s")
     m = s.model()
     val = lambda e: float(m.eval(e, model_completion=True).as_fraction())  # noqa: E731

@@ -21,7 +21,7 @@ from pinstt.plan import timing
 from pinstt.plan.encoding import Encoding, Problem, count
 from pinstt.plan.geometry import Atoms
 from pinstt.plan.nnf import to_nnf
-from pinstt.plan.problem import (acceleration_limits, check_step, default_floor,
+from pinstt.plan.problem import (acceleration_limits, check_step, default_floor, flat_limit,
                                  initial_point, speed_limits, workspace_box)
 from pinstt.plan.settings import plan_settings
 from pinstt.stl import ir
