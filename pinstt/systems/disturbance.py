@@ -152,8 +152,9 @@ def disturbance_from_config(cfg: Mapping[str, Any] | None, dim: int, groups: int
     if kind == "worst_case":
         return WorstCaseDisturbance(dim, bound, position_bound, groups)
     seed = cfg.get("seed")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-        raise ConfigError(f"{where}.seed: expected an integer, got {seed!r}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)
+                             or not 0 <= seed < 2**32):
+        raise ConfigError(f"{where}.seed: expected an integer in [0, 2**32), got {seed!r}")
     modes = params.positive_int(cfg, "modes", where, default=3)
     freq = cfg.get("frequency", [0.05, 1.0])
     if not (isinstance(freq, (list, tuple)) and len(freq) == 2
