@@ -15,12 +15,10 @@ from pinstt.stl import ir
 
 
 def initial_point(spec: ir.Spec, case: CaseConfig) -> np.ndarray:
-    """The declared x0 as a flat (dim,) array."""
-    x0 = np.asarray(case.system["initial_state"], dtype=float)
-    if x0.shape != (spec.layout.dim,):
-        raise ConfigError(f"{case.path}: key 'system.initial_state' has {x0.size} entries but the "
-                          f"spec's signal has {spec.layout.dim} ({', '.join(spec.layout.names())})")
-    return x0
+    """The declared x0 as a flat (dim,) array (the tube's start state, pinstt.tube.task)."""
+    from pinstt.tube.task import initial_state
+
+    return initial_state(spec, case)
 
 
 def flat_limit(value: Any, layout: ir.SignalLayout, key: str, case: CaseConfig) -> np.ndarray:

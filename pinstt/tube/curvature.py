@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pinstt.tube.bounds import (_CRIT_PAD, NetParams, _act, _act_range, _affine_iv,
+from pinstt.tube.bounds import (_CRIT_PAD, NetParams, _act, _act2, _act_range, _affine_iv,
                                 _mul_iv, _pad, _sig_slope_range, _sigmoid, _slope_range,
                                 net_params)
 
@@ -62,16 +62,6 @@ def _roots(f, lo: float, hi: float, n: int = 40001) -> list[float]:  # noqa: ANN
 #: numerically once on [-20, 20] (beyond |z| = 3.44 silu'' is monotone towards 0).
 _CRIT2 = {"tanh": [-math.atanh(1.0 / math.sqrt(3.0)), math.atanh(1.0 / math.sqrt(3.0))],
           "silu": _roots(_silu_d3, -20.0, 20.0)}
-
-
-def _act2(name: str, z: np.ndarray) -> np.ndarray:
-    """act''(z) in float64."""
-    if name == "tanh":
-        a = np.tanh(z)
-        return -2.0 * a * (1.0 - a * a)
-    s = _sigmoid(z)
-    s1 = s * (1.0 - s)
-    return 2.0 * s1 + z * s1 * (1.0 - 2.0 * s)
 
 
 def _act2_range(name: str, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
