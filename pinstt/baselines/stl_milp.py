@@ -11,8 +11,6 @@ piecewise-linear encoding) avoids; only box, half-space and linear predicates ar
 from __future__ import annotations
 
 import math
-import os
-import sys
 import time
 from dataclasses import dataclass
 
@@ -20,7 +18,7 @@ import numpy as np
 
 from pinstt.errors import SpecError
 from pinstt.plan import nnf
-from pinstt.plan.milp import Model
+from pinstt.plan.milp import Model, new_highs
 from pinstt.stl import ir
 
 BIG_M = 10.0
@@ -173,7 +171,7 @@ class StlMilp:
 
         start = time.perf_counter()
         m = self.model
-        h = _quiet_highs(highspy)
+        h = new_highs(highspy)
         h.setOptionValue("output_flag", False)
         h.setOptionValue("threads", int(threads))
         h.setOptionValue("time_limit", max(0.01, float(time_limit)))
@@ -206,16 +204,3 @@ class StlMilp:
         pick = lambda rows: np.array([[val[i] for i in row] for row in rows])  # noqa: E731
         return MilpPlan(pick(self.x), pick(self.v), pick(self.u), self.step, float(val[self.rho]),
                         status, seconds, r, m.n_binaries)
-
-
-def _quiet_highs(highspy):  # noqa: ANN001, ANN202
-    """A Highs instance without its start-up banner on fd 1."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            return highspy.Highs()
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)

@@ -80,7 +80,7 @@ class Model:
         import highspy
 
         start = time.perf_counter()
-        h = _new_highs(highspy)
+        h = new_highs(highspy)
         h.setOptionValue("output_flag", False)
         h.setOptionValue("threads", int(threads))
         h.setOptionValue("time_limit", max(0.01, float(time_limit)))
@@ -115,7 +115,7 @@ class Model:
         return Solution("unknown", None, seconds, text)
 
 
-def _new_highs(highspy):  # noqa: ANN001, ANN202
+def new_highs(highspy):  # noqa: ANN001, ANN202
     """A Highs instance; its start-up banner (printed to fd 1 by the C++ library) is dropped."""
     import os
     import sys
