@@ -149,3 +149,82 @@ def test_simulate_passes_the_arm_and_multi_agent_system_keys() -> None:
     case, spec = load_case_and_spec(SPECS / "formation.yaml")
     agents = system_settings(case, spec)
     assert agents["agents"] == 4 and agents["dim"] == 2
+
+
+PLAN_SPEC = """signal x, y
+horizon 30
+region A = corners([2, -0.5], [3, 0.5])
+region B = corners([2, 2], [3, 3])
+region O = corners([0.8, -0.3], [1.4, 1.6])
+spec (F[0,12] A) & (F[15,30] B) & (G[0,30] !O)
+"""
+
+
+def plan_case(tmp_path: Path, extra: str = "") -> tuple:
+    """A 2-D reach-avoid task with a plan from ``pinstt plan`` (case, spec, plan path)."""
+    from pinstt.cli import main
+
+    (tmp_path / "task.stl").write_text(PLAN_SPEC)
+    (tmp_path / "task.yaml").write_text(
+        "system: {model: double_integrator, velocity_limit: 1, acceleration_limit: 0.5,"
+        " initial_state: [0, 0]}\n" + extra)
+    plan = tmp_path / "plan.npz"
+    assert main(["plan", "--case", str(tmp_path / "task.yaml"), "-o", str(plan), "--quiet"]) == 0
+    case, spec = load_case_and_spec(tmp_path / "task.yaml")
+    return case, spec, plan
+
+
+def test_quick_fit_follows_the_plan_closely_at_once(tmp_path: Path) -> None:
+    """The least-squares head alone (no Adam step) already follows the plan within a few
+    centimetres and pins c(0) to x0; the slow fit's first steps do not."""
+    from pinstt.tube.warm_start import corner_time, fit_head, plan_path, plan_radius
+
+    case, spec, plan = plan_case(tmp_path)
+    t_np = np.linspace(0.0, spec.horizon, 4 * int(spec.horizon) + 1)
+    goal, vel, margin = plan_path(plan, t_np)
+    assert 0 < corner_time(t_np, vel) < spec.horizon
+    torch.manual_seed(0)
+    net = build_network(spec, case).double()
+    from pinstt.tube.warm_start import spread_first_layer
+
+    spread_first_layer(net, max(corner_time(t_np, vel), spec.horizon / net.width), 0)
+    t = torch.as_tensor(t_np)
+    radius = plan_radius(margin, case.tube)
+    fit_head(net, t, torch.as_tensor(goal), torch.as_tensor(vel), torch.zeros(2), radius,
+             0.1 * (spec.horizon / 10) ** 2)
+    with torch.no_grad():
+        c, r, _, _ = net(t)
+    error = (c.numpy() - goal)
+    assert np.max(np.linalg.norm(error, axis=1)) < 0.15
+    assert np.mean(np.linalg.norm(error, axis=1)) < 0.05
+    assert float(torch.linalg.norm(c[0])) < 0.05
+    assert np.allclose(r.numpy(), radius, rtol=1e-6)
+
+
+def test_quick_attempt_certifies_and_falls_back_when_it_fails(tmp_path: Path,
+                                                              monkeypatch) -> None:
+    """Train tries the quick fit first; a quick attempt that finds no tube is followed by the
+    full fit, and the report counts both attempts' epochs."""
+    import io
+
+    import pinstt.tube.train as train_module
+    from pinstt.tube.verify import verify_tube
+
+    case, spec, plan = plan_case(tmp_path)
+    coll = make_collocation(spec, case.tube, str(case.path))
+    net, report = train_module.train(spec, case, coll, progress=False, plan=plan)
+    assert verify_tube(net, spec, case).passed
+    # a quick attempt allowed a single epoch cannot finish this task: the full fit must
+    monkeypatch.setattr(train_module, "QUICK_ATTEMPT_EPOCHS", 1)
+    stream = io.StringIO()
+    net2, report2 = train_module.train(spec, case, coll, progress=True, plan=plan,
+                                       stream=stream)
+    assert "quick fit to the plan found no tube in 1 epochs" in stream.getvalue()
+    assert report2.history[0]["epoch"] == 1 and report2.epochs == len(report2.history) > 1
+    assert [h["epoch"] for h in report2.history] == list(range(1, report2.epochs + 1))
+    assert verify_tube(net2, spec, case).passed
+    # training.quick_attempt: false goes straight to the full fit
+    case.training["quick_attempt"] = False
+    stream = io.StringIO()
+    train_module.train(spec, case, coll, progress=True, plan=plan, stream=stream)
+    assert "quick fit" not in stream.getvalue()

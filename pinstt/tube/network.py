@@ -106,14 +106,7 @@ class TubeNet(nn.Module):
 
     def forward(self, t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Evaluate the tube at times ``t``: (N,) -> c (N, dim), r (N,), dc (N, dim), dr (N,)."""
-        s = (2.0 / self.t_final) * t.reshape(-1, 1) - 1.0
-        h = s
-        dh = torch.full_like(s, 2.0 / self.t_final)
-        for layer in self.hidden:
-            z = layer(h)
-            dz = dh @ layer.weight.T
-            h, slope = activation_and_slope(self.activation, z)
-            dh = slope * dz
+        h, dh = self.features(t)
         o = self.head(h)
         do = dh @ self.head.weight.T
         c = self.c_offset + self.c_scale * o[:, : self.dim]
@@ -122,6 +115,18 @@ class TubeNet(nn.Module):
         r = self.r_floor + self.r_scale * F.softplus(zr)
         dr = self.r_scale * torch.sigmoid(zr) * do[:, self.dim]
         return c, r, dc, dr
+
+    def features(self, t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The last hidden layer's output and its time derivative at ``t`` (N,): (N, width)
+        each; the head maps them linearly to the tube (the warm start's least squares uses it)."""
+        s = (2.0 / self.t_final) * t.reshape(-1, 1) - 1.0
+        h, dh = s, torch.full_like(s, 2.0 / self.t_final)
+        for layer in self.hidden:
+            z = layer(h)
+            dz = dh @ layer.weight.T
+            h, slope = activation_and_slope(self.activation, z)
+            dh = slope * dz
+        return h, dh
 
     def second(self, t: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """Tube, rates and second rates at ``t`` (N,): c, r, dc, dr, d2c (N, dim), d2r (N,)

@@ -173,11 +173,13 @@ class TubeObjective:
 
     def terms(self, net: TubeNet, temperature: float) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
         """Hinge terms (each zero when satisfied) and the exact-or-soft robustness value."""
-        c, r, dc, dr = net(self.t)
-        rho = self.robustness(c, r, temperature)
-        between = torch.rand(self.t.shape[0], generator=self.random_times, dtype=self.t.dtype)
-        _, r_b, dc_b, dr_b = net(between * self.spec.horizon)
-        r, dc, dr = torch.cat([r, r_b]), torch.cat([dc, dc_b]), torch.cat([dr, dr_b])
+        n = self.t.shape[0]
+        between = torch.rand(n, generator=self.random_times, dtype=self.t.dtype)
+        times = torch.cat([self.t, between * self.spec.horizon])
+        # one pass over the grid and the random times (with second rates when tracking needs them)
+        tube = net.second(times) if self.tracking is not None else net(times)
+        c, r, dc, dr = tube[:4]
+        rho = self.robustness(c[:n], r[:n], temperature)
         # L_c bounds each agent's own centre speed (one agent: the whole centre)
         blocks = dc.reshape(dc.shape[0], self.agents, self.agent_dim)
         speed = torch.sqrt((blocks * blocks).sum(-1) + 1e-12)
@@ -192,19 +194,21 @@ class TubeObjective:
         if self.start_velocity is not None:
             terms["start_velocity"] = self.start_velocity_error(c[0], r[0], dc[0], dr[0])
         if self.tracking is not None:
-            terms["tracking"] = self.tracking_error(net)
+            terms["tracking"] = self.tracking_error(times, *tube[1:])
         if self.r_max is not None:
             terms["radius"] = terms["radius"] + torch.relu(r - float(self.r_max)).mean()
         return terms, rho.min()
 
-    def tracking_error(self, net: TubeNet) -> torch.Tensor:
+    def tracking_error(self, times: torch.Tensor, r: torch.Tensor, dc: torch.Tensor,
+                       dr: torch.Tensor, d2c: torch.Tensor, d2r: torch.Tensor) -> torch.Tensor:
         """Hinge on the tracking proof's pointwise quantities on the grid (feedforward law):
         the reference rate |c_i''| + (|r''| + |beta'|) zeta + (|r'| + beta)(beta zeta + gamma_i)/r
         + |gamma_i'| within (1 - rate_margin) of the drift budget the input limit leaves
         (pinstt.control.design), and the velocity |c_i'| + (|r'| + beta) zeta + gamma_i within
-        (1 - rate_margin) of the velocity limit. The verifier proves the same quantities."""
-        tr = self.tracking
-        _, r, dc, dr, d2c, d2r = net.second(self.t)
+        (1 - rate_margin) of the velocity limit. The verifier proves the same quantities, over
+        every time cell: so the term acts on the grid and at the random times too, where it
+        takes the worse of the two neighbouring grid points' funnel and caps."""
+        tr = self.tracking_at(times)
         r, dr, d2r = r[:, None], dr.abs()[:, None], d2r.abs()[:, None]
         rate = (d2c.abs() + (d2r + tr["beta_rate"]) * tr["zeta"]
                 + (dr + tr["beta"]) * (tr["beta"] * tr["zeta"] + tr["gamma"]) / r
@@ -212,6 +216,21 @@ class TubeObjective:
         speed = dc.abs() + (dr + tr["beta"]) * tr["zeta"] + tr["gamma"]
         return (torch.relu(rate - tr["rate_cap"]).mean()
                 + torch.relu(speed - tr["speed_cap"]).mean())
+
+    def tracking_at(self, times: torch.Tensor) -> dict[str, Any]:
+        """The tracking term's funnel and caps at ``times`` (the grid, then random times): the
+        grid's own values, and at a random time the larger funnel quantities and smaller caps of
+        the grid points either side of it."""
+        tr, n = self.tracking, self.t.shape[0]
+        spacing = float(self.coll.spacing)
+        lo = torch.clamp((times[n:] / spacing).floor().long(), 0, n - 1)
+        hi = torch.clamp(lo + 1, max=n - 1)
+        out: dict[str, Any] = {"zeta": tr["zeta"]}
+        for key in ("gamma", "gamma_rate", "beta", "beta_rate"):
+            out[key] = torch.cat([tr[key], torch.maximum(tr[key][lo], tr[key][hi])])
+        for key in ("rate_cap", "speed_cap"):
+            out[key] = torch.cat([tr[key], torch.minimum(tr[key][lo], tr[key][hi])])
+        return out
 
     def start_velocity_error(self, c0: torch.Tensor, r0: torch.Tensor, dc0: torch.Tensor,
                              dr0: torch.Tensor) -> torch.Tensor:
@@ -300,37 +319,66 @@ def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, coll: Collocation) ->
 def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool = True,
           stream: Any = None, plan: Any = None) -> tuple[TubeNet, TrainReport]:
     """Train a tube for ``spec``. InfeasibleError only with a proof (the reachability bound,
-    before training); NoTubeFoundError when training ends with a loss term still positive."""
+    before training); NoTubeFoundError when training ends with a loss term still positive.
+
+    A plan warm start is tried quick first (least-squares fit, at most QUICK_ATTEMPT_EPOCHS of
+    training); when that finds no tube, training starts again from the full fit, with every
+    setting as stated. The report counts both attempts' epochs and time."""
     settings = case.training
     stream = sys.stderr if stream is None else stream  # the stderr of now, not of the import
     refuse_if_unreachable(spec, case, coll)
     torch.set_num_threads(int(settings["threads"]))
-    torch.manual_seed(int(settings["seed"]))
-    dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
-    net = build_network(spec, case).to(dtype)
-    t0 = time.perf_counter()  # the warm start counts as training time
     # fit the centre to the waypoint path or the plan first; a plan given without a stated
     # warm start is used (training.warm_start defaults to the plan when there is one)
     warm = settings.get("warm_start") or ("plan" if plan is not None else None)
+    quick_first = warm == "plan" and bool(settings["quick_attempt"])
+    t0 = time.perf_counter()  # the warm start counts as training time
+    if quick_first:
+        try:
+            return _attempt(spec, case, coll, warm, plan, progress, stream, t0, quick=True)
+        except NoTubeFoundError as exc:
+            first = exc.report  # type: ignore[attr-defined]
+            if progress:
+                print(f"train: the quick fit to the plan found no tube in {first.epochs} epochs; "
+                      "starting again from the full fit", file=stream)
+    return _attempt(spec, case, coll, warm, plan, progress, stream, t0, quick=False,
+                    before=first if quick_first else None)
+
+
+#: epochs of the quick first attempt (successful ones measured by benchmarks/new_tasks.py took
+#: at most ~700): a task it does not solve goes on to the full fit soon
+QUICK_ATTEMPT_EPOCHS = 1000
+
+
+def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan: Any,
+             progress: bool, stream: Any, t0: float, *, quick: bool,
+             before: TrainReport | None = None) -> tuple[TubeNet, TrainReport]:
+    """One training run from a fresh network (seeded), after the warm start ``warm``."""
+    settings = case.training
+    torch.manual_seed(int(settings["seed"]))
+    dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
+    net = build_network(spec, case).to(dtype)
     if warm:
         from pinstt.tube.warm_start import warm_start
 
         warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan,
-                   setting=warm)
+                   setting=warm, quick=quick)
     objective = TubeObjective(spec, case, coll, dtype)
     lip = objective.lipschitz
     weights = {"start_velocity": 1.0, "tracking": 1.0, **settings["weights"]}
     learning_rate, soft_temperature = schedule(settings, warm=bool(warm))
     opt = Adam(net.parameters(), lr=learning_rate)
     # halve the step when the exact loss plateaus: hinges then settle at exactly zero
-    plateau = ReduceOnPlateau(opt, factor=0.5, patience=max(1, int(settings["patience"]) // 5),
-                              threshold=1e-3)
+    patience = int(settings["patience"])
+    plateau = ReduceOnPlateau(opt, factor=0.5, patience=max(1, patience // 5), threshold=1e-3)
     # soft_temperature is relative to the workspace size: gaps between sub-formulas are
     # metres apart, and log-sum-exp only mixes terms within a few temperatures of each other
     temperature = soft_temperature * float(np.max(net.c_scale.numpy()))
     decay = float(settings["soft_decay"])
     best, stall, history, snapshots = math.inf, 0, [], []
-    max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])
+    max_epochs = int(settings["max_epochs"])
+    if quick:
+        max_epochs, patience = min(max_epochs, QUICK_ATTEMPT_EPOCHS), max(1, patience // 2)
     epoch = 0
     stopped = f"training.max_epochs = {max_epochs} was reached"
     exact_terms: dict[str, float] = {}
@@ -377,6 +425,11 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         bar.set(epoch)
     seconds = time.perf_counter() - t0
     snapshots.append(_snapshot(net, epoch))
+    if before is not None:  # the quick attempt's epochs and log come first
+        offset = before.epochs
+        history = before.history + [{**h, "epoch": h["epoch"] + offset} for h in history]
+        snapshots = before.snapshots + [{**s, "epoch": s["epoch"] + offset} for s in snapshots]
+        epoch += offset
     report = TrainReport(epoch, seconds, exact_terms, rho_exact, objective.eta_hat, lip, history,
                          snapshots)
     if any(v > 0 for v in exact_terms.values()):

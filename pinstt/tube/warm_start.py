@@ -65,6 +65,12 @@ DEFAULT_EPOCHS = 3000
 #: epochs of the fit to a plan: a few straight segments at bounded acceleration fit quickly, and
 #: training corrects what the fit leaves (benchmarks/new_tasks.py measures the result)
 PLAN_EPOCHS = 1000
+#: the quick fit to a plan (train's first attempt): the head solved by least squares on smooth-step
+#: features, then this many Adam steps at QUICK_LEARNING_RATE (benchmarks/new_tasks.py measures it)
+QUICK_EPOCHS, QUICK_LEARNING_RATE = 300, 0.01
+#: ridge of that least-squares solve, relative to the features' scale (keeps the head small, and
+#: with it the tube's second derivative, which the tracking proof bounds)
+QUICK_RIDGE = 1e-5
 
 
 @dataclass
@@ -246,11 +252,50 @@ def plan_radius(margin: float, tube: dict[str, Any]) -> float:
     return radius
 
 
+def corner_time(t: np.ndarray, vel: np.ndarray) -> float:
+    """Seconds the path takes to change its velocity: peak speed over peak acceleration (the
+    time scale of a plan's corners, which the quick fit's features must resolve)."""
+    acc = np.gradient(vel, t, axis=0)
+    peak_a = float(np.max(np.linalg.norm(acc, axis=-1)))
+    peak_v = float(np.max(np.linalg.norm(vel, axis=-1)))
+    return peak_v / peak_a if peak_a > 0 else float(t[-1])
+
+
+def fit_head(net: TubeNet, t: torch.Tensor, goal: torch.Tensor, goal_v: torch.Tensor,
+             x0: torch.Tensor, radius: float, v_weight: float, ridge: float = QUICK_RIDGE) -> None:
+    """Set the output layer (in place) by ridge least squares so that c fits ``goal`` and dc/dt
+    fits ``goal_v`` on ``t`` (the warm-start loss's weights, c(0) pinned to x0) and r is the
+    constant ``radius``: the fit is linear in the head once the hidden layers are fixed."""
+    with torch.no_grad():
+        h, dh = net.features(t)
+        n, width = h.shape
+        one, zero = torch.ones(n, 1, dtype=h.dtype), torch.zeros(n, 1, dtype=h.dtype)
+        pin = 10.0 ** 0.5
+        rows = torch.cat([torch.cat([h, one], 1) / n ** 0.5,
+                          torch.cat([dh, zero], 1) * (v_weight / n) ** 0.5,
+                          torch.cat([h[:1], one[:1]], 1) * pin])
+        scaled = (goal - net.c_offset) / net.c_scale
+        target = torch.cat([scaled / n ** 0.5, goal_v / net.c_scale * (v_weight / n) ** 0.5,
+                            (x0 - net.c_offset)[None] / net.c_scale * pin])
+        gram = rows.T @ rows
+        gram = gram + ridge * float(gram.diagonal().mean()) * torch.eye(width + 1, dtype=h.dtype)
+        sol = torch.linalg.solve(gram, rows.T @ target)             # (width + 1, dim)
+        d = net.dim
+        net.head.weight[:d] = sol[:width].T.to(net.head.weight.dtype)
+        net.head.bias[:d] = sol[width].to(net.head.bias.dtype)
+        net.head.weight[d] = 0.0
+        level = max((radius - net.r_floor) / net.r_scale, 1e-6)
+        net.head.bias[d] = math.log(math.expm1(level))             # softplus^-1
+
+
 def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation, *,
-               stream: Any = None, plan: Any = None, setting: Any = None) -> WarmStartReport:
+               stream: Any = None, plan: Any = None, setting: Any = None,
+               quick: bool = False) -> WarmStartReport:
     """Fit ``net`` (in place) to the case's ``training.warm_start`` path (its waypoints, or the
     planner's plan.npz ``plan`` when the setting is ``plan``); ``setting`` overrides the case's
-    (train passes 'plan' for a plan given to a case that states no warm start)."""
+    (train passes 'plan' for a plan given to a case that states no warm start). ``quick`` (a
+    plan only): smooth-step features on the plan's corner time scale, the head by least squares
+    (:func:`fit_head`), then QUICK_EPOCHS Adam steps instead of PLAN_EPOCHS."""
     from pinstt.tube.task import initial_state
 
     start = time.perf_counter()
@@ -258,6 +303,7 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
     x0 = initial_state(spec, case)
     # a finer grid than the collocation one, so fast moves between grid points are fitted too
     t_np = np.linspace(0.0, spec.horizon, max(len(coll.t), 4 * int(spec.horizon) + 1))
+    quick = quick and settings == "plan"
     if settings == "plan":
         if plan is None:
             raise ConfigError(f"{case.path}: key 'training.warm_start' is 'plan' but no plan was "
@@ -265,6 +311,13 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
         target, vel, margin = plan_path(plan, t_np)
         waypoints: list[Waypoint] = []
         settings = {"radius": plan_radius(margin, case.tube), "epochs": PLAN_EPOCHS}
+        if quick:
+            # features from the corner time up to ten times it, at least one per width-th of
+            # the horizon (so they tile it), at most a tenth of it
+            scale = corner_time(t_np, vel)
+            settings.update(epochs=QUICK_EPOCHS, learning_rate=QUICK_LEARNING_RATE,
+                            timescale=min(max(scale, spec.horizon / net.width),
+                                          spec.horizon / 10))
     elif isinstance(settings, dict):
         waypoints = parse_waypoints(spec, case, x0)
         target, vel = hermite_path(waypoints, t_np)
@@ -291,6 +344,8 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
     # much as the position term; the radius term is relative; c(0) = x0 (the start condition)
     # weighs ten times the whole path
     v_weight = 0.1 * (spec.horizon / 10) ** 2
+    if quick:
+        fit_head(net, t, goal, goal_v, x0_t, radius, v_weight)
     with Progress(epochs, "warm start", unit="epoch", enabled=stream is not None,
                   stream=stream) as bar:
         for epoch in range(1, epochs + 1):
