@@ -54,6 +54,11 @@ SCHEMA: dict[str, Any] = _obj({
         "substeps": _count(1, 1000),
         "integrator": {"enum": ["euler", "rk4"]},
         "armature": _VEC0,
+        # the arm's model class (pinstt/systems/franka_proof.py)
+        "payload_mass": {"oneOf": [_NONNEG, {"type": "array", "items": _NONNEG, "minItems": 2,
+                                             "maxItems": 2}]},
+        "payload_offset": _POINT,
+        "damping": _NONNEG,
         "workspace": {"type": "array", "items": {"type": "array", "items": _NUM,
                                                   "minItems": 2, "maxItems": 2}},
     }, ("model", "initial_state")),

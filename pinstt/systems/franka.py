@@ -171,7 +171,9 @@ class PandaKinematics:
 
 ARM_SCENARIO_KEYS = {"payload_mass", "payload_offset", "damping"}
 SYSTEM_KEYS = {"model", "initial_state", "initial_joints", "substeps", "integrator", "armature",
-               "torque_limit", "velocity_limit", "workspace", "disturbance_bound"}
+               "torque_limit", "velocity_limit", "workspace", "disturbance_bound",
+               # the model class of the tracking proof (pinstt.systems.franka_proof)
+               "payload_mass", "payload_offset", "damping"}
 
 #: The three scenarios of the paper's Sec. 5.3, as ``scenarios.<name>:`` config dicts. The
 #: force ``bound`` is per axis (N) like every other disturbance, so ||f|| <= sqrt(3) bound.

@@ -178,15 +178,13 @@ def _float32_tolerance(params: Any, declared: float, horizon: float,
 def _tracking(case: CaseConfig, spec: ir.Spec, params: Any, x0: np.ndarray, c0: np.ndarray,
               r0: float, dc0: np.ndarray, dr0: float, l_c: float, l_r: float,
               f32_errors: tuple[float, float]) -> tuple[list[CheckResult], dict[str, Any]]:
-    """The tracking part (pinstt.control.tracking); the arm's is not proven yet, and says so."""
+    """The tracking part (pinstt.control.tracking; the arm's: pinstt.systems.franka_proof)."""
     from pinstt.control.tracking import tracking_checks, tracking_setup
 
     if case.system["model"] == "franka":
-        reason = ("the arm's joint-space closed loop (M(q), Coriolis and gravity bounds over the "
-                  "joint box) is not proven by this pinstt; it is checked in simulation only")
-        return [CheckResult("tracking", "closed-loop tracking of the arm", False, 0.0, 0.0,
-                            -math.inf, {}, {"reason": reason}, "tracking")], \
-            {"law": "franka task-space", "proven": False, "reason": reason}
+        from pinstt.systems.franka_proof import arm_tracking
+
+        return arm_tracking(case, params, x0, c0, r0, f32_errors)
     # the deployed model's proven errors on (c, r) and on their rates enter v_r's error
     setup = replace(tracking_setup(case, spec), tolerance=f32_errors[0],
                     rate_tolerance=f32_errors[1])
