@@ -1,6 +1,6 @@
 """The paper's figures from this repository's runs, written small under docs/figures/.
 
-    python benchmarks/figures.py --results results.npz [--cases quadrotor omnibot]
+    python benchmarks/figures.py --results results.npz [--cases quadrotor omnibot formation franka]
 
 ``--results``: the ``--save`` file of benchmarks/compare_methods.py (every method's nominal
 trajectory on the four benchmark tasks, one figure per task). ``--cases``: each case study's

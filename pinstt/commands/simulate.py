@@ -95,7 +95,9 @@ def run(args: argparse.Namespace) -> int:
     mcap_path, summary_path = write_simulation_log(
         result, args.output, inputs={"spec": case.spec_path, "case": case.path, "tube": args.tube},
         seed=case.scenarios[args.scenario].get("seed"),
-        extra_meta={"scenario": args.scenario, "case": case.name, "certification": label})
+        extra_meta={"scenario": args.scenario, "case": case.name, "certification": label,
+                    "components": list(spec.layout.components),
+                    "agent_names": list(spec.layout.agents)})
     summary = json.loads(Path(summary_path).read_text())["summary"]
     print(format_summary(mcap_path, args.scenario, summary)
           + ("" if tube.certified else "\n  UNCERTIFIED tube: no guarantee holds for this run"))

@@ -79,6 +79,7 @@ class SimulationResult:
     radius each agent's Stage I used. margin: (T, R) tube margin r - ||x - c||.
     controller_ns: (T,) measured time of each batched controller call.
     robustness: (R,) STL robustness per rollout (None without a robustness_fn).
+    extra: ``dq`` (T, Rk, joints), the joint speeds, when the plant measures them (the arm).
     """
 
     t: np.ndarray
@@ -177,6 +178,7 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
     max_dvr = np.zeros(rollouts)
     prev_vr = None
     ev0_ratio = 0.0
+    dq_k = None  # joint speeds (T, keep, joints) of a plant that measures them (the arm)
     perf = time.perf_counter_ns
 
     for k in range(n_t):
@@ -202,6 +204,10 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
         np.maximum(max_u_ratio, ratio.max(axis=1), out=max_u_ratio)
         u_violations += np.any(ratio > 1.0 + 1e-12, axis=1)
         vel = meas.extra.get("dq", meas.v)
+        if "dq" in meas.extra:
+            if dq_k is None:
+                dq_k = np.empty((n_t, keep, vel.shape[1]))
+            dq_k[k] = vel[:keep]
         np.maximum(max_vel, np.abs(vel), out=max_vel)
         np.maximum(max_speed, np.linalg.norm(meas.v, axis=1), out=max_speed)
         e_ratio = np.max(np.abs(out.e_v) / out.gamma, axis=1)
@@ -262,7 +268,8 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
     describe = getattr(controller, "describe", None)
     return SimulationResult(t, x_all, v_k, vr_k, u_k, ev_k, gamma, c, r, dc, dr, agent_r, margin,
                             ctl_ns, taubar, vlim, groups, dt, plant.describe(),
-                            describe() if callable(describe) else {}, summary, rho)
+                            describe() if callable(describe) else {}, summary, rho,
+                            extra={} if dq_k is None else {"dq": dq_k})
 
 
 # ----------------------------------------------------------------------------------------
@@ -297,7 +304,8 @@ def write_simulation_log(result: SimulationResult, path: str | os.PathLike[str],
                          ) -> tuple[Path, Path]:
     """Write the run to ``path`` (MCAP) and its summary to ``path`` with suffix ``.json``.
 
-    Topics (per time step): ``/state`` x, v, v_ref; ``/control`` u and its limit; ``/funnel``
+    Topics (per time step): ``/state`` x, v, v_ref (and the joint speeds dq of an arm);
+    ``/control`` u and its limit; ``/funnel``
     gamma_v and e_v; ``/tube`` c, r, dc, dr; ``/margin`` every rollout's margin; ``/scene``
     (foxglove.SceneUpdate at ``scene_hz``): regions, tube balls, trajectory segments. Per-rollout
     arrays hold the first ``log_rollouts`` kept rollouts. ``regions`` ({name: shape}, default
@@ -318,13 +326,17 @@ def write_simulation_log(result: SimulationResult, path: str | os.PathLike[str],
     block = m // groups
     scene_every = max(1, int(round(1.0 / (scene_hz * result.dt))))
     height = float(result.x[..., 2].max()) + 1.0 if block >= 3 else 1.0
+    dq = result.extra.get("dq")
     with McapLog(path, metadata=meta) as log:
         if block <= 3 and prims:
             log.write_scene_update("/scene", 0.0, _region_scene(prims, height))
         last = 0
         for k, tk in enumerate(result.t):
-            log.write("/state", tk, {"t": tk, "x": result.x[k, :n_log], "v": result.v[k, :n_log],
-                                     "v_ref": result.v_ref[k, :n_log]})
+            state = {"t": tk, "x": result.x[k, :n_log], "v": result.v[k, :n_log],
+                     "v_ref": result.v_ref[k, :n_log]}
+            if dq is not None:
+                state["dq"] = dq[k, :n_log]
+            log.write("/state", tk, state)
             log.write("/control", tk, {"t": tk, "u": result.u[k, :n_log],
                                        "limit": result.input_limit})
             log.write("/funnel", tk, {"t": tk, "gamma": result.gamma[k],

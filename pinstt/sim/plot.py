@@ -2,7 +2,9 @@
 
 Figures: ``<stem>_spacetime.png`` (2-D agents: x, y, t with the tube's circles; 3-D: x, y, z with
 tube spheres), ``<stem>_topdown.png`` (x-y projection: tube snapshots, trajectories, regions),
-``<stem>_signals.png`` (velocity, input, velocity error vs funnel, tube margin against time).
+``<stem>_signals.png`` (velocity, input, velocity error vs funnel, distance from the tube's
+centre vs its radius against time; for the arm: end-effector x, y, z in the tube, joint speeds
+and torques against their limits, joint velocity error vs funnel, end-effector velocity).
 """
 
 from __future__ import annotations
@@ -13,16 +15,24 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
+from matplotlib.ticker import MaxNLocator
+from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
 from pinstt.artifacts import atomic_path
 from pinstt.errors import ArtifactError
 from pinstt.sim.mcap_log import read_metadata, read_topics
 
 _TOPICS = ("/state", "/control", "/funnel", "/tube", "/margin")
-_AGENT_COLORS = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown")
+#: trajectory colours, one per agent, apart from the regions' red, green, blue and orange
+_AGENT_COLORS = ("black", "tab:purple", "tab:cyan", "tab:brown", "tab:olive", "tab:pink")
+#: line style per component of a multi-agent signal (the colour names the agent)
+_COMPONENT_STYLES = ("-", "--", ":", "-.")
 
 
 class RunLog:
@@ -62,14 +72,31 @@ class RunLog:
         self.names = tuple(str(n) for n in names)[:self.block]
         if len(self.names) < self.block:
             self.names = tuple(f"s{j}" for j in range(self.block))
+        agent_names = [str(a) for a in self.meta.get("agent_names") or []]
+        self.agent_names = tuple(agent_names) if len(agent_names) == self.agents else tuple(
+            f"a{g + 1}" for g in range(self.agents))
         model = str((self.meta.get("plant") or {}).get("model", ""))
-        self.input_unit = "N·m" if model == "franka" else "m/s²"
+        self.arm = model == "franka"
+        self.input_unit = "N·m" if self.arm else "m/s²"
+        # the arm's funnel is on the joint speeds (rad/s); a point mass's on its velocity (m/s)
+        self.funnel_unit = "rad/s" if self.arm else "m/s"
+        dq = [msg.get("dq") for _, msg in topics["/state"]]
+        self.dq = np.array(dq, dtype=float) if dq and all(d is not None for d in dq) else None
 
     def signal_names(self) -> list[str]:
         """Flat names of the signal's components (``x``; ``a1.x`` per agent when several)."""
         if self.agents == 1:
             return list(self.names)
-        return [f"a{g + 1}.{n}" for g in range(self.agents) for n in self.names]
+        return [f"{a}.{n}" for a in self.agent_names for n in self.names]
+
+    def agent_label(self, g: int) -> str:
+        """Agent g's name in a legend (``trajectory`` for a single agent)."""
+        return f"agent {self.agent_names[g]}" if self.agents > 1 else "trajectory"
+
+    def distance(self) -> np.ndarray:
+        """(T, L, K) distance of each logged rollout's agent from its tube centre, ||x_g - c_g||."""
+        return np.stack([np.linalg.norm(self.agent(self.x, g) - self.agent(self.c, g)[:, None, :],
+                                        axis=-1) for g in range(self.agents)], axis=-1)
 
     def input_names(self) -> list[str]:
         """Names of the input's components: the signal's when they match, else joint numbers."""
@@ -95,20 +122,32 @@ def _snapshots(n: int, count: int = 12) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, min(count, n)).round().astype(int))
 
 
-def _draw_regions_2d(ax: Any, regions: Sequence[dict[str, Any]]) -> None:
-    """Regions projected on the x-y plane."""
+def _draw_regions_2d(ax: Any, regions: Sequence[dict[str, Any]], small: float = 0.0,
+                     labels: bool = True) -> None:
+    """Regions projected on the x-y plane, each named: at its centre, or just above it when
+    its half-size is under ``small`` (m), where a start marker or the tube would cover it."""
     for prim in regions:
         color, centre = prim["color"], prim.get("center", [])
         if prim["shape"] == "ball" or (prim["shape"] == "cylinder" and prim.get("axis", 2) == 2):
             patch = Circle(centre[:2], prim["radius"], color=color)
+            half_y = prim["radius"]
         elif prim["shape"] == "box":
             half = prim["half"]
             patch = Rectangle((centre[0] - half[0], centre[1] - half[1]), 2 * half[0],
                               2 * half[1], color=color)
+            half_y = half[1]
         else:
             continue
         ax.add_patch(patch)
-        ax.annotate(prim["name"], centre[:2], ha="center", va="center", fontsize=8)
+        if not labels:
+            continue
+        if half_y < small:
+            ax.annotate(prim["name"], (centre[0], centre[1] + half_y), ha="center", va="bottom",
+                        fontsize=7, xytext=(0, 1), textcoords="offset points")
+        else:  # inside, above the centre, which a path through the region would cover
+            ax.annotate(prim["name"], (centre[0], centre[1] + 0.6 * half_y), ha="center",
+                        va="center", fontsize=8, bbox={"boxstyle": "round,pad=0.1", "fc": "white",
+                                                       "ec": "none", "alpha": 0.6})
 
 
 def _sphere_wire(ax: Any, centre: Sequence[float], radius: float, color: Any,
@@ -122,16 +161,18 @@ def _sphere_wire(ax: Any, centre: Sequence[float], radius: float, color: Any,
 
 def _draw_regions_3d(ax: Any, regions: Sequence[dict[str, Any]],
                      z_span: tuple[float, float]) -> None:
-    """Balls, z-cylinders (over ``z_span``) and box edges on a 3-D axis."""
+    """Balls, z-cylinders (over ``z_span``) and box edges on a 3-D axis, each named."""
     for prim in regions:
         color, centre = prim["color"][:3], prim.get("center", [])
         if prim["shape"] == "ball" and len(centre) == 3:
             _sphere_wire(ax, centre, prim["radius"], color, 0.4)
+            top = (centre[0], centre[1], centre[2] + prim["radius"])
         elif prim["shape"] == "cylinder" and prim.get("axis", 2) == 2:
             ang, zz = np.meshgrid(np.linspace(0, 2 * np.pi, 20), np.linspace(*z_span, 4))
             ax.plot_wireframe(centre[0] + prim["radius"] * np.cos(ang),
                               centre[1] + prim["radius"] * np.sin(ang), zz, color=color,
                               alpha=0.4, linewidth=0.5)
+            top = (centre[0], centre[1], z_span[1])
         elif prim["shape"] == "box" and len(centre) == 3:
             lo = np.asarray(centre) - prim["half"]
             hi = np.asarray(centre) + prim["half"]
@@ -143,18 +184,59 @@ def _draw_regions_3d(ax: Any, regions: Sequence[dict[str, Any]],
                         p0[o[0]] = p1[o[0]] = b0[o[0]]
                         p0[o[1]] = p1[o[1]] = b1[o[1]]
                         ax.plot(*zip(p0, p1), color=color, alpha=0.6, linewidth=0.8)
+            top = (centre[0], centre[1], hi[2])
+        else:
+            continue
+        ax.text(*top, f" {prim['name']}", fontsize=7, color="0.25")
+
+
+def _draw_regions_xyt(ax: Any, regions: Sequence[dict[str, Any]], t_end: float) -> None:
+    """Planar regions in an (x, y, t) axis: obstacles as prisms over [0, t_end] (avoided at
+    every time), the other regions outlined on the t = 0 floor, each named."""
+    ring = np.linspace(0, 2 * np.pi, 40)
+    for prim in regions:
+        color, centre = prim["color"][:3], prim.get("center", [])
+        if prim["shape"] == "ball" or (prim["shape"] == "cylinder" and prim.get("axis", 2) == 2):
+            px = centre[0] + prim["radius"] * np.cos(ring)
+            py = centre[1] + prim["radius"] * np.sin(ring)
+        elif prim["shape"] == "box":
+            hx, hy = prim["half"][:2]
+            px = centre[0] + np.array([-hx, hx, hx, -hx, -hx])
+            py = centre[1] + np.array([-hy, -hy, hy, hy, -hy])
+        else:
+            continue
+        if prim.get("role") == "obstacle":
+            for tk in (0.0, t_end):
+                ax.plot(px, py, np.full_like(px, tk), color=color, alpha=0.6, linewidth=0.7)
+            for i in range(0, len(px) - 1, max(1, (len(px) - 1) // 8)):
+                ax.plot([px[i]] * 2, [py[i]] * 2, [0.0, t_end], color=color, alpha=0.35,
+                        linewidth=0.6)
+            ax.text(centre[0], centre[1], t_end, prim["name"], fontsize=7, color="0.25")
+        else:
+            ax.plot(px, py, np.zeros_like(px), color=color, alpha=0.9, linewidth=1.0)
+            ax.text(centre[0], centre[1], 0.0, prim["name"], fontsize=6, color="0.25")
+
+
+def _agent_color(run: RunLog, g: int) -> str:
+    return _AGENT_COLORS[g % len(_AGENT_COLORS)]
+
+
+def _radius_text(run: RunLog) -> str:
+    """``r 0.021-0.030 m``: the range of the tube's radius, for titles."""
+    return f"tube radius {run.agent_r.min():.3g}–{run.agent_r.max():.3g} m"
 
 
 def _spacetime(run: RunLog, path: Path) -> Path:
     """Space-time figure: (x, y, t) for 2-D agents, (x, y, z) for 3-D, (t, x) for 1-D."""
-    fig = Figure(figsize=(7, 6))
+    fig = Figure(figsize=(6.4, 5.6), layout="constrained")
     snaps = _snapshots(len(run.t))
     if run.block == 1:
         ax = fig.add_subplot()
         for g in range(run.agents):
-            col = _AGENT_COLORS[g % len(_AGENT_COLORS)]
+            col = _agent_color(run, g)
             cg, rg = run.agent(run.c, g)[:, 0], run.agent_r[:, g]
-            ax.fill_between(run.t, cg - rg, cg + rg, color=col, alpha=0.2, label=f"tube {g}")
+            ax.fill_between(run.t, cg - rg, cg + rg, color=col, alpha=0.2,
+                            label=f"tube of {run.agent_names[g]}" if run.agents > 1 else "tube")
             ax.plot(run.t, run.agent(run.x, g)[:, :, 0], color=col, linewidth=1)
         ax.set_xlabel("t [s]")
         ax.set_ylabel(f"{run.names[0]} [m]")
@@ -162,104 +244,335 @@ def _spacetime(run: RunLog, path: Path) -> Path:
         return _save(fig, path)
     ax = fig.add_subplot(projection="3d")
     ring = np.linspace(0, 2 * np.pi, 48)
+    cmap, norm = colormaps["viridis"], Normalize(float(run.t[0]), float(run.t[-1]))
+    by_time = run.block == 3 and run.agents == 1
     for g in range(run.agents):
-        col = _AGENT_COLORS[g % len(_AGENT_COLORS)]
+        col = _agent_color(run, g)
         cg, xg = run.agent(run.c, g), run.agent(run.x, g)
         if run.block == 2:
             for k in snaps:
                 rk = run.agent_r[k, g]
                 ax.plot(cg[k, 0] + rk * np.cos(ring), cg[k, 1] + rk * np.sin(ring),
-                        np.full_like(ring, run.t[k]), color=col, alpha=0.35, linewidth=0.8)
-            ax.plot(cg[:, 0], cg[:, 1], run.t, color=col, linestyle=":", linewidth=0.8,
+                        np.full_like(ring, run.t[k]), color=col, alpha=0.5, linewidth=0.9)
+            ax.plot(cg[:, 0], cg[:, 1], run.t, color="0.5", linestyle=":", linewidth=0.8,
                     label="tube centre" if g == 0 else None)
             for i in range(xg.shape[1]):
                 ax.plot(xg[:, i, 0], xg[:, i, 1], run.t, color=col, linewidth=1.2,
-                        label=(f"agent {g + 1}" if run.agents > 1 else "trajectory")
-                        if i == 0 else None)
-        else:
+                        label=run.agent_label(g) if i == 0 else None)
+        elif by_time:  # one agent in 3-D: time has no axis, so the colour gives it
             for k in snaps:
-                _sphere_wire(ax, cg[k, :3], run.agent_r[k, g], col, 0.15)
+                _sphere_wire(ax, cg[k, :3], run.agent_r[k, g], cmap(norm(run.t[k])), 0.35)
+            every = max(1, len(run.t) // 3000)
             for i in range(xg.shape[1]):
-                ax.plot(xg[:, i, 0], xg[:, i, 1], xg[:, i, 2], color=col, linewidth=1.2,
-                        label="trajectory (tube spheres at snapshots)" if i == 0 else None)
-    if run.block == 3:
-        _draw_regions_3d(ax, run.regions, (float(run.x[..., 2].min()) - 0.5,
-                                           float(run.x[..., 2].max()) + 0.5))
+                pts = xg[::every, i, :3]
+                lines = Line3DCollection(np.stack([pts[:-1], pts[1:]], axis=1), cmap=cmap,
+                                         norm=norm, linewidth=1.3)
+                lines.set_array(run.t[::every][:-1])
+                ax.add_collection(lines)
+            fig.colorbar(lines, ax=ax, shrink=0.6, pad=0.08, label="t [s] (trajectory, tube)")
+            ax.plot([], [], color="0.3", linewidth=1.3, label="trajectory (colour: t)")
+        else:  # several agents in 3-D: the colour names the agent
+            for k in snaps:
+                _sphere_wire(ax, cg[k, :3], run.agent_r[k, g], col, 0.25)
+            for i in range(xg.shape[1]):
+                ax.plot(xg[:, i, 0], xg[:, i, 1], xg[:, i, 2], color=col, linewidth=1.0,
+                        label=run.agent_label(g) if i == 0 else None)
+    if run.block == 2:
+        _draw_regions_xyt(ax, run.regions, float(run.t[-1]))
+        ax.set_zlim(0.0, float(run.t[-1]))
+        ax.plot([], [], color="0.3", linewidth=0.9, label="tube cross-sections")
+    else:
+        lo, hi = run.x[..., :3].min(axis=(0, 1)), run.x[..., :3].max(axis=(0, 1))
+        pad = 0.06 * float(np.max(hi - lo))
+        _draw_regions_3d(ax, run.regions, (float(lo[2]) - pad, float(hi[2]) + pad))
         ax.set_aspect("equal")
+        ax.plot([], [], color=cmap(0.5) if by_time else _agent_color(run, 0), alpha=0.6,
+                linewidth=0.5, label=f"tube spheres at {len(snaps)} times")
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
+    ax.tick_params(labelsize=8)
     ax.set_xlabel(f"{run.names[0]} [m]")
     ax.set_ylabel(f"{run.names[1]} [m]")
     ax.set_zlabel("t [s]" if run.block == 2 else f"{run.names[2]} [m]")
-    ax.set_title("trajectory in the spatiotemporal tube")
+    span = float(np.ptp(run.x[..., :min(run.block, 2)]))
+    thin = ", too thin to see at this scale: see the top-down zoom" if (
+        run.block == 2 and run.agent_r.max() < _THIN * span) else ", to scale"
+    ax.set_title(f"trajectory in the spatiotemporal tube\n({_radius_text(run)}{thin})",
+                 fontsize=10)
     ax.legend(fontsize=7, loc="upper left")
     return _save(fig, path)
 
 
+#: a tube thinner than this fraction of the map's extent gets a zoomed inset
+_THIN = 0.01
+
+
+def _quietest_corner(pts: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[
+        list[float], str]:
+    """Inset bounds [x0, y0, w, h] (axes fraction) in the corner of the box [lo, hi] holding
+    fewest of ``pts`` (lower right first on ties), and the opposite corner for the legend."""
+    f = (pts - lo) / np.maximum(hi - lo, 1e-12)
+    # room left for the inset's tick labels (left, below) and its two-line title (above)
+    size, best, where, legend = 0.34, None, [0.62, 0.08, 0.34, 0.34], "upper left"
+    corners = ((0.62, 0.08, "upper left"), (0.62, 0.56, "lower left"),
+               (0.10, 0.08, "upper right"), (0.10, 0.56, "lower right"))
+    for x0, y0, opposite in corners:
+        inside = np.count_nonzero((f[:, 0] > x0 - 0.05) & (f[:, 0] < x0 + size + 0.05)
+                                  & (f[:, 1] > y0 - 0.05) & (f[:, 1] < y0 + size + 0.05))
+        if best is None or inside < best:
+            best, where, legend = inside, [x0, y0, size, size], opposite
+    return where, legend
+
+
+def _band(centre: np.ndarray, radius: np.ndarray) -> np.ndarray | None:
+    """Outline (N, 2) of the planar tube swept by circles of ``radius`` along ``centre``: the
+    centre path offset by r along its normal on both sides (None where it barely moves)."""
+    d = np.gradient(centre, axis=0)
+    norm = np.linalg.norm(d, axis=1)
+    if norm.max() <= 0:
+        return None
+    keep = norm > 1e-3 * norm.max()
+    cen, rad, d = centre[keep], radius[keep], d[keep] / norm[keep, None]
+    normal = np.stack([-d[:, 1], d[:, 0]], axis=1)
+    return np.concatenate([cen + rad[:, None] * normal, (cen - rad[:, None] * normal)[::-1]])
+
+
 def _topdown(run: RunLog, path: Path) -> Path:
-    """x-y projection with tube circles at snapshots, trajectories and regions."""
-    fig = Figure(figsize=(6.5, 6))
+    """x-y projection with tube circles at snapshots, trajectories and regions; where the tube
+    is too thin to see at the map's scale, an inset zooms on its tightest point."""
+    fig = Figure(figsize=(6.4, 6), layout="constrained")
     ax = fig.add_subplot()
-    _draw_regions_2d(ax, run.regions)
+    snaps = _snapshots(len(run.t))
+    pts = np.concatenate([run.agent(run.x, g)[:, :, :2].reshape(-1, 2)
+                          for g in range(run.agents)])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    span = float(np.max(hi - lo))
+    _draw_regions_2d(ax, run.regions, small=0.05 * span)
     for g in range(run.agents):
-        col = _AGENT_COLORS[g % len(_AGENT_COLORS)]
+        col = _agent_color(run, g)
         cg, xg = run.agent(run.c, g), run.agent(run.x, g)
-        for k in _snapshots(len(run.t)):
+        for k in snaps:
             ax.add_patch(Circle(cg[k, :2], run.agent_r[k, g], fill=False, edgecolor=col,
-                                alpha=0.5, linestyle="--", linewidth=0.8))
+                                alpha=0.6, linestyle="--", linewidth=0.8))
         for i in range(xg.shape[1]):
             ax.plot(xg[:, i, 0], xg[:, i, 1], color=col, linewidth=1.2,
-                    label=(f"agent {g + 1}" if run.agents > 1 else "trajectory")
-                    if i == 0 else None)
-        ax.plot(xg[0, :, 0], xg[0, :, 1], "o", color=col, markersize=4,
-                label="start" if g == 0 else None)
+                    label=run.agent_label(g) if i == 0 else None)
+        ax.plot(xg[0, :, 0], xg[0, :, 1], "o", color=col, markersize=4)
+    ax.plot([], [], "o", color="0.3", markersize=4, label="start")
+    ax.plot([], [], color="0.3", linestyle="--", linewidth=0.8, label="tube (snapshots)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
+    legend_at = "upper left"
+    if run.agent_r.max() < _THIN * span:
+        # the tightest point: the smallest margin r - ||x - c|| over agents and logged rollouts
+        margin = run.agent_r[:, None, :] - run.distance()
+        k, _, g = (int(i) for i in np.unravel_index(np.argmin(margin), margin.shape))
+        where, legend_at = _quietest_corner(pts, lo - 0.05 * span, hi + 0.05 * span)
+        inset = ax.inset_axes(where)
+        _draw_regions_2d(inset, run.regions, labels=False)
+        half = 5.0 * float(run.agent_r.max())
+        centre = run.agent(run.c, g)[k, :2]
+        for h in range(run.agents):
+            col, ch = _agent_color(run, h), run.agent(run.c, h)[:, :2]
+            near = np.flatnonzero(np.max(np.abs(ch - centre), axis=1) < 2 * half)
+            if near.size < 2:
+                continue
+            seg = slice(near[0], near[-1] + 1)
+            band = _band(ch[seg], run.agent_r[seg, h])
+            if band is not None:
+                inset.fill(band[:, 0], band[:, 1], color=col, alpha=0.15, linewidth=0)
+                inset.plot(band[:, 0], band[:, 1], color=col, alpha=0.5, linewidth=0.6)
+            inset.plot(ch[seg, 0], ch[seg, 1], color="0.4", linestyle=":", linewidth=0.8)
+            for i in range(run.x.shape[1]):
+                inset.plot(run.agent(run.x, h)[seg, i, 0], run.agent(run.x, h)[seg, i, 1],
+                           color=col, linewidth=1.2)
+        inset.add_patch(Circle(centre, run.agent_r[k, g], fill=False, edgecolor="r",
+                               linewidth=0.8))
+        inset.set_xlim(centre[0] - half, centre[0] + half)
+        inset.set_ylim(centre[1] - half, centre[1] + half)
+        inset.set_aspect("equal")
+        inset.tick_params(labelsize=6)
+        who = f"{run.agent_names[g]} " if run.agents > 1 else ""
+        inset.set_title(f"zoom, {2 * half:.2g} m wide: {who}at its tightest\n"
+                        f"(red: the tube at t = {run.t[k]:.1f} s)", fontsize=6.5)
+        ax.indicate_inset_zoom(inset, edgecolor="0.3")
     ax.set_xlabel(f"{run.names[0]} [m]")
     ax.set_ylabel(f"{run.names[1]} [m]")
-    ax.set_title("top-down projection (tube snapshots dashed)")
-    ax.legend(fontsize=8)
+    ax.set_title(f"top-down projection ({_radius_text(run)})", fontsize=10)
+    ax.legend(fontsize=7, loc=legend_at)
     return _save(fig, path)
 
 
+def _component_lines(ax: Any, run: RunLog, t: np.ndarray, values: np.ndarray, prefix: str,
+                     names: Sequence[str]) -> list[Any]:
+    """One curve per signal component of ``values`` (T, m); legend handles to show.
+
+    A single agent: a colour per component, labelled ``prefix(x)``. Several agents: the colour
+    names the agent and the line style the component, with one legend entry for each.
+    """
+    if run.agents == 1 or values.shape[1] != run.agents * run.block:
+        for j in range(values.shape[1]):
+            ax.plot(t, values[:, j], linewidth=0.8, label=f"{prefix}{names[j]}")
+        return []
+    for g in range(run.agents):
+        for j in range(run.block):
+            ax.plot(t, values[:, g * run.block + j], color=_agent_color(run, g), linewidth=0.8,
+                    linestyle=_COMPONENT_STYLES[j % len(_COMPONENT_STYLES)])
+    return ([Line2D([], [], color=_agent_color(run, g), label=run.agent_names[g])
+             for g in range(run.agents)]
+            + [Line2D([], [], color="0.4", linestyle=_COMPONENT_STYLES[j % len(_COMPONENT_STYLES)],
+                      label=f"{prefix}{n}") for j, n in enumerate(run.names)])
+
+
+def _limit_lines(ax: Any, limit: float, label: str, style: str = "--") -> None:
+    for s in (1, -1):
+        ax.axhline(s * limit, color="k", linestyle=style, linewidth=0.8,
+                   label=label if s == 1 else None)
+
+
+def _legend(ax: Any, extra: Sequence[Any] = (), **kw: Any) -> None:
+    handles, _ = ax.get_legend_handles_labels()
+    handles = list(extra) + handles
+    ax.legend(handles=handles, fontsize=7, **{"loc": "upper right", **kw})
+
+
+def _tube_panel(ax: Any, run: RunLog) -> None:
+    """Each agent's distance from its tube centre (worst logged rollout) under the radius."""
+    dist = run.distance().max(axis=1)  # (T, K)
+    if run.agents == 1:
+        ax.plot(run.t, dist[:, 0], linewidth=0.9, color=_agent_color(run, 0), label="||x - c||")
+        ax.plot(run.t, run.agent_r[:, 0], "r--", linewidth=0.9, label="tube radius r(t)")
+    else:
+        for g in range(run.agents):
+            ax.plot(run.t, dist[:, g], linewidth=0.8, color=_agent_color(run, g),
+                    label=f"||{run.agent_names[g]} - c||")
+        ax.plot(run.t, run.agent_r.min(axis=1), "r--", linewidth=0.9, label="tube radius r(t)")
+    ax.set_ylim(bottom=0.0)
+    ax.set_title(f"distance from the tube's centre (min margin {run.margin_min.min():.3g} m)",
+                 fontsize=10)
+    ax.set_ylabel("distance [m]")
+
+
+def _headroom(ax: Any, top: float = 0.0, bottom: float = 0.0) -> None:
+    """Widen the y range by these fractions of it above / below, room for a legend."""
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo - bottom * (hi - lo), hi + top * (hi - lo))
+
+
 def _signals(run: RunLog, path: Path) -> Path:
-    """Velocity, input, velocity error vs funnel and tube margin against time, with limits."""
+    """Velocity, input, velocity error vs funnel and the tube against time, with limits."""
+    if run.arm:
+        return _arm_signals(run, path)
     fig = Figure(figsize=(10, 7), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True)
     first = 0  # the first logged rollout carries the per-axis curves
     names, inputs = run.signal_names(), run.input_names()
-    for j in range(run.v.shape[2]):
-        axes[0, 0].plot(run.t, run.v[:, first, j], linewidth=0.9,
-                        label=f"v_{names[j]}" if j < len(names) else f"v{j}")
+    extra = _component_lines(axes[0, 0], run, run.t, run.v[:, first, :], "v_", names)
     if run.velocity_limit.size and run.velocity_limit.size == run.v.shape[2]:
-        for s in (1, -1):
-            axes[0, 0].axhline(s * run.velocity_limit.max(), color="k", linestyle="--",
-                               linewidth=0.8, label="limit" if s == 1 else None)
-    axes[0, 0].set_title("velocity (rollout 0) and limit")
+        _limit_lines(axes[0, 0], run.velocity_limit.max(),
+                     f"limit ±{run.velocity_limit.max():g} m/s")
+    axes[0, 0].set_title("velocity (rollout 0) and its limit", fontsize=10)
     axes[0, 0].set_ylabel("velocity [m/s]")
-    for j in range(run.u.shape[2]):
-        axes[0, 1].plot(run.t, run.u[:, first, j], linewidth=0.7, label=f"u ({inputs[j]})")
-    for s in (1, -1):
-        for i, lim in enumerate(np.unique(run.input_limit)):
-            axes[0, 1].axhline(s * lim, color="k", linestyle="--", linewidth=0.8,
-                               label="bound" if s == 1 and i == 0 else None)
-    axes[0, 1].set_title("input and its bound")
+    _headroom(axes[0, 0], bottom=0.3)
+    _legend(axes[0, 0], extra, ncol=4, loc="lower center")
+    extra = _component_lines(axes[0, 1], run, run.t, run.u[:, first, :], "u_", inputs)
+    for i, lim in enumerate(np.unique(run.input_limit)):
+        _limit_lines(axes[0, 1], lim, f"bound ±{lim:g} {run.input_unit}",
+                     ("--", "-.", ":")[i % 3])
+    axes[0, 1].set_title("input (rollout 0) and its bound", fontsize=10)
     axes[0, 1].set_ylabel(f"input [{run.input_unit}]")
-    axes[1, 0].plot(run.t, np.max(np.abs(run.e_v[:, first, :]), axis=1), linewidth=0.9,
-                    label="max |e_v,i|")
-    axes[1, 0].plot(run.t, run.gamma.min(axis=1), "k--", linewidth=0.9, label="gamma_v")
+    _headroom(axes[0, 1], bottom=0.3)
+    _legend(axes[0, 1], extra, ncol=4, loc="lower center")
+    ev = np.abs(run.e_v[:, first, :])
+    if run.agents > 1 and ev.shape[1] == run.agents * run.block:
+        for g in range(run.agents):
+            axes[1, 0].plot(run.t, run.agent(ev, g).max(axis=1), linewidth=0.8,
+                            color=_agent_color(run, g),
+                            label=f"max |e_v| of {run.agent_names[g]}")
+    else:
+        axes[1, 0].plot(run.t, ev.max(axis=1), linewidth=0.9, label="max_i |e_v,i|")
+    axes[1, 0].plot(run.t, run.gamma.min(axis=1), "r--", linewidth=0.9, label="funnel γ_v(t)")
     axes[1, 0].set_yscale("log")
-    axes[1, 0].set_title("velocity error vs funnel")
-    axes[1, 0].set_ylabel("velocity error [m/s]")
-    axes[1, 1].plot(run.t, run.margin_min, linewidth=0.9, label="margin")
-    axes[1, 1].axhline(0.0, color="r", linewidth=0.8, label="tube boundary")
-    axes[1, 1].set_title("tube margin r - ||x - c|| (min over rollouts)")
-    axes[1, 1].set_ylabel("margin [m]")
+    axes[1, 0].set_title("velocity error vs funnel", fontsize=10)
+    axes[1, 0].set_ylabel(f"velocity error [{run.funnel_unit}]")
+    _legend(axes[1, 0], loc="lower right")
+    _tube_panel(axes[1, 1], run)
+    _legend(axes[1, 1])
     for ax in axes.ravel():
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("t [s]")
+    return _save(fig, path)
+
+
+def _arm_signals(run: RunLog, path: Path) -> Path:
+    """The arm: end-effector x, y, z in the tube, the tube, joint speeds and torques against
+    their per-joint limits, joint velocity error vs funnel, end-effector velocity."""
+    fig = Figure(figsize=(10, 9.5), layout="constrained")
+    axes = fig.subplots(3, 2, sharex=True)
+    first = 0
+    t = run.t
+    colors = [f"C{j}" for j in range(10)]
+    ax = axes[0, 0]
+    for j, n in enumerate(run.names):
+        cj, r = run.c[:, j], run.agent_r[:, 0]
+        ax.fill_between(t, cj - r, cj + r, color=colors[j], alpha=0.25, linewidth=0)
+        ax.plot(t, run.x[:, first, j], color=colors[j], linewidth=0.9, label=n)
+    ax.fill_between([], [], [], color="0.6", alpha=0.4, label="tube c ± r per axis")
+    ax.set_title("end-effector position (rollout 0) in the tube", fontsize=10)
+    ax.set_ylabel("position [m]")
+    _headroom(ax, top=0.25)
+    _legend(ax, ncol=4, loc="upper center")
+    _tube_panel(axes[0, 1], run)
+    _legend(axes[0, 1])
+    ax = axes[1, 0]
+    qlim = float(run.velocity_limit.max()) if run.velocity_limit.size else None
+    if run.dq is not None:
+        for j in range(run.dq.shape[2]):
+            ax.plot(t, run.dq[:, first, j], color=colors[j], linewidth=0.8, label=f"q̇{j + 1}")
+        ax.set_title(f"joint speeds (rollout 0), max |q̇| = {np.abs(run.dq).max():.3g} rad/s",
+                     fontsize=10)
+    else:
+        ax.set_title("joint speeds: not in this log (older pinstt)", fontsize=10)
+    if qlim is not None:
+        _limit_lines(ax, qlim, f"limit ±{qlim:g} rad/s")
+    ax.set_ylabel("joint speed [rad/s]")
+    _headroom(ax, bottom=0.3)
+    _legend(ax, ncol=4, loc="lower center")
+    ax = axes[1, 1]
+    for j in range(run.u.shape[2]):
+        ax.plot(t, run.u[:, first, j], color=colors[j], linewidth=0.7, label=f"τ{j + 1}")
+    styles = ("--", "-.", ":")
+    for i, lim in enumerate(sorted(np.unique(run.input_limit), reverse=True)):
+        joints = [j + 1 for j in np.flatnonzero(run.input_limit == lim)]
+        which = (f"joints {joints[0]}–{joints[-1]}" if len(joints) > 2 and
+                 joints == list(range(joints[0], joints[-1] + 1)) else
+                 ("joint " if len(joints) == 1 else "joints ") + ", ".join(map(str, joints)))
+        _limit_lines(ax, lim, f"±τ̄ = {lim:g}, {which}", styles[i % len(styles)])
+    ratio = np.abs(run.u[:, first, :]) / run.input_limit
+    ax.set_title(f"joint torques (rollout 0), max |τ_i|/τ̄_i = {ratio.max():.2f}", fontsize=10)
+    ax.set_ylabel("torque [N·m]")
+    _headroom(ax, bottom=0.35)
+    _legend(ax, ncol=4, loc="lower center")
+    ax = axes[2, 0]
+    ev = np.abs(run.e_v[:, first, :])
+    ax.plot(t, ev.max(axis=1), linewidth=0.8, label="max_i |e_v,i| (joints)")
+    ax.plot(t, run.gamma.min(axis=1), "r--", linewidth=0.9, label="funnel γ_v(t)")
+    ax.set_yscale("log")
+    ax.set_title("joint velocity error vs funnel", fontsize=10)
+    ax.set_ylabel(f"joint speed error [{run.funnel_unit}]")
+    _legend(ax, loc="lower right")
+    ax = axes[2, 1]
+    for j, n in enumerate(run.names):
+        ax.plot(t, run.v[:, first, j], color=colors[j], linewidth=0.8, label=f"v_{n}")
+    ax.set_title("end-effector velocity (rollout 0)", fontsize=10)
+    ax.set_ylabel("velocity [m/s]")
+    _headroom(ax, top=0.2)
+    _legend(ax, ncol=3, loc="upper center")
     for ax in axes.ravel():
-        if len(ax.get_lines()) <= 12:
-            ax.legend(fontsize=7, loc="upper right")
+        ax.grid(alpha=0.3)
+    for ax in axes[2]:
+        ax.set_xlabel("t [s]")
     return _save(fig, path)
 
 
