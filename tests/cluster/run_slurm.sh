@@ -9,11 +9,13 @@
 #
 # Usage: tests/cluster/run_slurm.sh [TARGET ...]  (default: the quadrotor's verified.onnx and
 #        nominal simulation). Environment: PINSTT_SLURM_TIMEOUT (s, default 420) bounds the
-#        snakemake run; PINSTT_SLURM_KEEP=DIR copies the run's artifacts/ (and its snakemake
-#        log) to DIR; PINSTT_SLURM_COMPARE=DIR compares each certificate with the one of a local
+#        snakemake run; PINSTT_SLURM_KEEP=DIR copies the run's artifacts/ to DIR, with its
+#        snakemake log, the jobs' SLURM logs (slurm_logs/) and their records (`scontrol show job`:
+#        submit, start and end times) in jobs.txt; PINSTT_SLURM_COMPARE=DIR compares each certificate with the one of a local
 #        build in DIR (e.g. artifacts): same weights, same checks and margins (provenance times
 #        and the tube file's hash, which covers its creation time, differ by design);
-#        PINSTT_SLURM_SNAKEMAKE_ARGS adds snakemake arguments.
+#        PINSTT_SLURM_SNAKEMAKE_ARGS adds snakemake arguments (after the targets, so that a
+#        list-valued one such as --config a=b ends the command line).
 # Exit: 0 passed, 1 failed, 77 skipped (not root, or slurm-wlm/munge cannot be installed).
 set -euo pipefail
 
@@ -177,8 +179,9 @@ start=$(date +%s.%N)
 # this cluster keeps no accounting database (sacct has nothing), so job states come from squeue;
 # snakemake waits for its jobs on SIGTERM, hence the KILL 20 s after the timeout
 # (in the background, so that a TERM or INT to this script is handled at once, not after it)
+KEEP_LOGS=${PINSTT_SLURM_KEEP:+--slurm-keep-successful-logs}
 timeout -k 20 "$TIMEOUT" snakemake --profile profiles/slurm --slurm-status-command squeue \
-    ${PINSTT_SLURM_SNAKEMAKE_ARGS:-} "$@" >"$STATE/log/snakemake.log" 2>&1 &
+    $KEEP_LOGS "$@" ${PINSTT_SLURM_SNAKEMAKE_ARGS:-} >"$STATE/log/snakemake.log" 2>&1 &
 RUN_PID=$!
 wait "$RUN_PID" || { tail -n 40 "$STATE/log/snakemake.log" >&2; exit 1; }
 RUN_PID=
@@ -217,5 +220,7 @@ fi
 if [ -n "${PINSTT_SLURM_KEEP:-}" ]; then
     mkdir -p "$PINSTT_SLURM_KEEP" && cp -r artifacts/. "$PINSTT_SLURM_KEEP/"
     cp "$STATE/log/snakemake.log" "$PINSTT_SLURM_KEEP/"
+    [ -d .snakemake/slurm_logs ] && cp -r .snakemake/slurm_logs "$PINSTT_SLURM_KEEP/"
+    scontrol -o show job >"$PINSTT_SLURM_KEEP/jobs.txt" 2>/dev/null || true
 fi
 log "passed"
