@@ -20,12 +20,31 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tests" / "cluster" / "run_slurm.sh"
 
 
-def test_quadrotor_pipeline_through_slurm() -> None:
-    env = {**os.environ, "PINSTT_SLURM_TIMEOUT": os.environ.get("PINSTT_SLURM_TIMEOUT", "420")}
+def run_script(**env: str) -> subprocess.CompletedProcess[str]:
+    """tests/cluster/run_slurm.sh with these environment variables; skips where it cannot run."""
+    env = {**os.environ, "PINSTT_SLURM_TIMEOUT": os.environ.get("PINSTT_SLURM_TIMEOUT", "420"),
+           **env}
     proc = subprocess.run(["bash", str(SCRIPT)], cwd=ROOT, env=env, capture_output=True,
                           text=True, timeout=900)
     if proc.returncode == 77:
         pytest.skip(proc.stderr.strip().splitlines()[-1])
+    return proc
+
+
+def test_quadrotor_pipeline_through_slurm() -> None:
+    proc = run_script()
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
     assert "passed, tracking proven: True" in proc.stdout
     assert "[run_slurm] passed" in proc.stderr
+    # the profile's job group: the whole chain (sample ... simulate) is one sbatch job
+    assert "[run_slurm] 1 jobs via SLURM" in proc.stderr, proc.stderr[-3000:]
+
+
+def test_failed_stage_fails_the_grouped_job_with_its_own_message() -> None:
+    # train refuses an unknown option: the group's sbatch job fails, and so does the run, with
+    # train's own message (the profile's show-failed-logs prints the stage's log)
+    proc = run_script(PINSTT_SLURM_SNAKEMAKE_ARGS="--config train_args=--no-such-option")
+    assert proc.returncode == 1, proc.stdout[-3000:] + proc.stderr[-5000:]
+    assert "[run_slurm] failed: Error in rule train:" in proc.stderr, proc.stderr[-5000:]
+    assert ("[run_slurm] failed: pinstt train: error: unrecognized arguments: --no-such-option"
+            in proc.stderr), proc.stderr[-5000:]

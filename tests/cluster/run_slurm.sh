@@ -16,6 +16,8 @@
 #        and the tube file's hash, which covers its creation time, differ by design);
 #        PINSTT_SLURM_SNAKEMAKE_ARGS adds snakemake arguments (after the targets, so that a
 #        list-valued one such as --config a=b ends the command line).
+# A failed run prints its log's end and, as '[run_slurm] failed: ...' lines, the failed rules and
+# their stages' own messages.
 # Exit: 0 passed, 1 failed, 77 skipped (not root, or slurm-wlm/munge cannot be installed).
 set -euo pipefail
 
@@ -183,7 +185,12 @@ KEEP_LOGS=${PINSTT_SLURM_KEEP:+--slurm-keep-successful-logs}
 timeout -k 20 "$TIMEOUT" snakemake --profile profiles/slurm --slurm-status-command squeue \
     $KEEP_LOGS "$@" ${PINSTT_SLURM_SNAKEMAKE_ARGS:-} >"$STATE/log/snakemake.log" 2>&1 &
 RUN_PID=$!
-wait "$RUN_PID" || { tail -n 40 "$STATE/log/snakemake.log" >&2; exit 1; }
+if ! wait "$RUN_PID"; then
+    tail -n 40 "$STATE/log/snakemake.log" >&2
+    # the failed rules and their stages' own messages (from the logs show-failed-logs prints)
+    grep -E '^ *(Error in rule|pinstt [a-z-]+: )' "$STATE/log/snakemake.log" | sed 's/^ */[run_slurm] failed: /' >&2
+    exit 1
+fi
 RUN_PID=
 end=$(date +%s.%N)
 submitted=$(grep -cE 'has been submitted with SLURM jobid' "$STATE/log/snakemake.log" || true)
