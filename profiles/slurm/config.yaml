@@ -30,7 +30,7 @@ groups:
 # sweep into each job (fewer, longer jobs: for a site that limits or slowly schedules jobs)
 group-components:
   - chain=1
-# The executor runs a group's stages one after another (its job step runs `--jobs 1`), so a
+# The executor runs a group's stages one after another (the job's Snakemake has `--jobs 1`), so a
 # group job needs the CPUs of its widest stage, not of stages that could run side by side
 # (sample and plan, the Monte Carlo batches): `cores` is the width each group's resources are
 # laid out in (and the most threads a rule gets). Every stage here is single-threaded; raise it
