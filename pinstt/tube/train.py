@@ -345,9 +345,9 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
                     before=first if quick_first else None)
 
 
-#: epochs of the quick first attempt (successful ones measured by benchmarks/new_tasks.py took
-#: at most ~700): a task it does not solve goes on to the full fit soon
-QUICK_ATTEMPT_EPOCHS = 1000
+#: epochs of the quick first attempt (most successful ones in benchmarks/new_tasks.py take
+#: under 200): a task it does not solve goes on to the full fit soon
+QUICK_ATTEMPT_EPOCHS = 400
 
 
 def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan: Any,
