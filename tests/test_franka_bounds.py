@@ -162,3 +162,26 @@ def test_arm_certificate_tube_certified_tracking_not_proven(tmp_path: Path, extr
     if extra:
         assert max(checks["feas2"].detail["payload_gravity_bound"]) > 5.0
         assert max(checks["feas2"].detail["force_torque_bound"]) > 0.0
+
+
+def test_arm_certificate_survives_its_re_derivation(tmp_path: Path) -> None:
+    """Export and simulate re-derive the certificate and refuse on any difference: the arm's
+    tracking part must be deterministic (no timings) and strict JSON (no NaN)."""
+    import json
+
+    from pinstt.config import load_case
+    from pinstt.stl import parse_file
+    from pinstt.tube.certificate import build_certificate, differences
+    from pinstt.tube.custody import rederive
+    from pinstt.tube.verify import verify_tube
+
+    (tmp_path / "arm.stl").write_text(ARM_SPEC)
+    (tmp_path / "arm.yaml").write_text(ARM_CASE.format(extra=""))
+    case = load_case(tmp_path / "arm.yaml")
+    spec = parse_file(case.spec_path)
+    net = _still_tube()
+    meta = {"kind": "certificate"}
+    text = json.dumps(build_certificate(verify_tube(net, spec, case), spec, case, meta, "0" * 64,
+                                        net), allow_nan=False)  # strict JSON, or this raises
+    again = rederive(net, spec, case, meta, "0" * 64)
+    assert differences(again.certificate, json.loads(text)) == []

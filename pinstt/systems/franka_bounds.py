@@ -526,11 +526,15 @@ def enclose(arm: ArmModel, q_lo: np.ndarray, q_hi: np.ndarray, qd_bar: Any,
 
 
 def widths(enc: Enclosures) -> dict[str, float]:
-    """Largest and median enclosure widths (2 rad) over the cells, for the report."""
-    def w(r: np.ndarray) -> dict[str, float]:
+    """Largest and median enclosure widths (2 rad) over the cells, for the report (M^-1: over
+    the cells where it is enclosed)."""
+    def w(r: np.ndarray) -> dict[str, float | None]:
         full = 2 * r.reshape(r.shape[0], -1).max(axis=1)
+        full = full[np.isfinite(full)]  # cells where it is not enclosed do not count
+        if full.size == 0:              # JSON has no NaN: null says "enclosed on no cell"
+            return {"max": None, "median": None}
         return {"max": float(full.max()), "median": float(np.median(full))}
 
     return {"M": w(enc.mass[1]), "C_qdot": w(enc.coriolis[1]), "g": w(enc.gravity[1]),
             "payload_g": w(enc.payload_gravity[1]), "J": w(enc.jac[1]),
-            "M_inv": w(np.where(np.isfinite(enc.mass_inv[1]), enc.mass_inv[1], np.nan))}
+            "M_inv": w(np.where(np.isfinite(enc.mass_inv[1]), enc.mass_inv[1], np.inf))}

@@ -14,7 +14,6 @@ ever shown as a witness that a condition fails, never as a bound.
 from __future__ import annotations
 
 import math
-import time
 from typing import Any
 
 import numpy as np
@@ -107,7 +106,6 @@ def arm_tracking(case: Any, params: Any, x0: np.ndarray, c0: np.ndarray, r0: flo
     from pinstt.systems import franka_bounds as fb
     from pinstt.tube.curvature import curvature_bounds
 
-    start = time.perf_counter()
     system, where = case.system, case.path
     m_lo, m_hi = payload_range(system, where)
     offset = np.asarray(system.get("payload_offset", [0.0, 0.0, 0.05]), dtype=float).reshape(3)
@@ -270,9 +268,8 @@ def arm_tracking(case: Any, params: Any, x0: np.ndarray, c0: np.ndarray, r0: flo
                    "coriolis_max": float(np.max(coriolis)),
                    "payload_gravity_max": float(np.max(pay_g)),
                    "sigma_min_J_lower": float(np.min(sig_lo)), "J_norm_upper": jnorm,
-                   "widths": widths, "seconds": enc.seconds},
+                   "widths": widths},
         "q_ddot_r_bound": a_r, "q_ddot_r_terms": {k: v for k, v in ref.items() if k != "bound"},
-        "seconds": time.perf_counter() - start,
     }
     failed = [c.name for c in checks if not c.passed]
     if failed:
