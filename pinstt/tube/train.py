@@ -322,8 +322,8 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     before training); NoTubeFoundError when training ends with a loss term still positive.
 
     A plan warm start is tried quick first (least-squares fit, at most QUICK_ATTEMPT_EPOCHS of
-    training); when that finds no tube, training starts again from the full fit, with every
-    setting as stated. The report counts both attempts' epochs and time."""
+    training); when that finds no tube, training starts again from the
+    full fit, with every setting as stated. The report counts both attempts' epochs and time."""
     settings = case.training
     stream = sys.stderr if stream is None else stream  # the stderr of now, not of the import
     refuse_if_unreachable(spec, case, coll)
@@ -331,6 +331,8 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     # fit the centre to the waypoint path or the plan first; a plan given without a stated
     # warm start is used (training.warm_start defaults to the plan when there is one)
     warm = settings.get("warm_start") or ("plan" if plan is not None else None)
+    # (a waypoint path is the user's own, fitted with their settings: measured on the shipped
+    # cases, the quick fit saved nothing there)
     quick_first = warm == "plan" and bool(settings["quick_attempt"])
     t0 = time.perf_counter()  # the warm start counts as training time
     if quick_first:
@@ -339,7 +341,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         except NoTubeFoundError as exc:
             first = exc.report  # type: ignore[attr-defined]
             if progress:
-                print(f"train: the quick fit to the plan found no tube in {first.epochs} epochs; "
+                print(f"train: the quick fit to the path found no tube in {first.epochs} epochs; "
                       "starting again from the full fit", file=stream)
     return _attempt(spec, case, coll, warm, plan, progress, stream, t0, quick=False,
                     before=first if quick_first else None)

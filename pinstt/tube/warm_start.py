@@ -293,9 +293,9 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
                quick: bool = False) -> WarmStartReport:
     """Fit ``net`` (in place) to the case's ``training.warm_start`` path (its waypoints, or the
     planner's plan.npz ``plan`` when the setting is ``plan``); ``setting`` overrides the case's
-    (train passes 'plan' for a plan given to a case that states no warm start). ``quick`` (a
-    plan only): smooth-step features on the plan's corner time scale, the head by least squares
-    (:func:`fit_head`), then QUICK_EPOCHS Adam steps instead of PLAN_EPOCHS."""
+    (train passes 'plan' for a plan given to a case that states no warm start). ``quick``:
+    smooth-step features on the path's corner time scale (or the stated timescale), the head by
+    least squares (:func:`fit_head`), then at most QUICK_EPOCHS Adam steps."""
     from pinstt.tube.task import initial_state
 
     start = time.perf_counter()
@@ -303,7 +303,6 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
     x0 = initial_state(spec, case)
     # a finer grid than the collocation one, so fast moves between grid points are fitted too
     t_np = np.linspace(0.0, spec.horizon, max(len(coll.t), 4 * int(spec.horizon) + 1))
-    quick = quick and settings == "plan"
     if settings == "plan":
         if plan is None:
             raise ConfigError(f"{case.path}: key 'training.warm_start' is 'plan' but no plan was "
@@ -311,19 +310,20 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
         target, vel, margin = plan_path(plan, t_np)
         waypoints: list[Waypoint] = []
         settings = {"radius": plan_radius(margin, case.tube), "epochs": PLAN_EPOCHS}
-        if quick:
-            # features from the corner time up to ten times it, at least one per width-th of
-            # the horizon (so they tile it), at most a tenth of it
-            scale = corner_time(t_np, vel)
-            settings.update(epochs=QUICK_EPOCHS, learning_rate=QUICK_LEARNING_RATE,
-                            timescale=min(max(scale, spec.horizon / net.width),
-                                          spec.horizon / 10))
     elif isinstance(settings, dict):
         waypoints = parse_waypoints(spec, case, x0)
         target, vel = hermite_path(waypoints, t_np)
     else:
         raise ConfigError(f"{case.path}: key 'training.warm_start' needs waypoints or 'plan' (see "
                           "pinstt/tube/warm_start.py)")
+    if quick:
+        # features from the path's corner time (or the stated timescale) up to ten times it, at
+        # least one per width-th of the horizon (so they tile it), at most a tenth of it
+        corner = float(settings.get("timescale") or corner_time(t_np, vel))
+        settings = {**settings, "epochs": min(int(settings.get("epochs", DEFAULT_EPOCHS)),
+                                              QUICK_EPOCHS),
+                    "learning_rate": QUICK_LEARNING_RATE,
+                    "timescale": min(max(corner, spec.horizon / net.width), spec.horizon / 10)}
     if settings.get("timescale"):
         spread_first_layer(net, float(settings["timescale"]), int(case.training["seed"]))
     epochs = int(settings.get("epochs", DEFAULT_EPOCHS))
@@ -344,7 +344,7 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
     # much as the position term; the radius term is relative; c(0) = x0 (the start condition)
     # weighs ten times the whole path
     v_weight = 0.1 * (spec.horizon / 10) ** 2
-    if quick:
+    if quick:  # the linear part of the fit at once; Adam then refines it
         fit_head(net, t, goal, goal_v, x0_t, radius, v_weight)
     with Progress(epochs, "warm start", unit="epoch", enabled=stream is not None,
                   stream=stream) as bar:
