@@ -198,3 +198,32 @@ def test_sampled_mode_trains_with_the_paper_losses(case_copy) -> None:
     yml = case_copy("stlfrag-2")
     _, case, coll, (net, report) = _train(yml, tube={"robustness": "sampled", "eta_hat": 0.0})
     assert report.robustness > 0
+
+
+@pytest.mark.parametrize("peak, terms, accepted", [
+    (0.93, {"speed": 1e-4, "radius_rate": 0.0}, True),     # within half the rate margin
+    (0.97, {"speed": 1e-4, "radius_rate": 0.0}, False),    # into the verifier's own half
+    (0.93, {"speed": 1e-4, "robustness": 1e-3}, False),    # only rate hinges may be left
+])
+def test_stall_on_a_rate_hinge_within_half_the_margin_is_handed_on(tmp_path, peak, terms,
+                                                                   accepted) -> None:
+    """A run stalled on a tiny speed hinge (target 0.9 L_c) whose peak speed on a fine grid is
+    still below 0.95 L_c goes to the verifier; anything else stays 'no tube found'."""
+    (tmp_path / "t.stl").write_text(FAR_SPEC.replace("ball([100, 100], 0.5)", "ball([1, 1], 0.5)"))
+    (tmp_path / "t.yaml").write_text(
+        "system: {model: double_integrator, velocity_limit: 2, acceleration_limit: 4,"
+        " initial_state: [0, 0]}\ntube: {L_c: 1.0, L_r: 0.2, grid_spacing: 0.1}\n")
+    case = load_case(tmp_path / "t.yaml")
+    spec = parse_file(case.spec_path)
+    coll = make_collocation(spec, case.tube, str(case.path))
+    objective = TubeObjective(spec, case, coll, torch.float64)
+    from pinstt.tube.network import TubeNet
+
+    net = TubeNet(2, spec.horizon, width=1, depth=1).double()
+    with torch.no_grad():
+        for p in net.parameters():
+            p.zero_()
+        net.hidden[0].weight.fill_(1e-3)            # h = tanh(1e-3 s): dh/dt peaks at s = 0
+        net.head.weight[0, 0] = peak / (1e-3 * 2.0 / spec.horizon)
+        net.head.bias[2] = 1.0
+    assert objective.rates_within_half_margin(net, terms) is accepted

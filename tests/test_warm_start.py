@@ -219,7 +219,7 @@ def test_quick_attempt_certifies_and_falls_back_when_it_fails(tmp_path: Path,
     stream = io.StringIO()
     net2, report2 = train_module.train(spec, case, coll, progress=True, plan=plan,
                                        stream=stream)
-    assert "quick fit to the path found no tube in 1 epochs" in stream.getvalue()
+    assert "quick fit to the path found no tube in 1 epochs (" in stream.getvalue()
     assert report2.history[0]["epoch"] == 1 and report2.epochs == len(report2.history) > 1
     assert [h["epoch"] for h in report2.history] == list(range(1, report2.epochs + 1))
     assert verify_tube(net2, spec, case).passed

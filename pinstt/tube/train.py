@@ -199,6 +199,24 @@ class TubeObjective:
             terms["radius"] = terms["radius"] + torch.relu(r - float(self.r_max)).mean()
         return terms, rho.min()
 
+    def rates_within_half_margin(self, net: TubeNet, terms: dict[str, float]) -> bool:
+        """Whether a run whose only positive terms are the rate hinges (speed, radius_rate) may
+        stop there: their targets keep rate_margin below L_c and L_r so that what happens
+        between samples stays within the limits; a tube whose speeds and radius rate, on a grid
+        ten times finer than the collocation one, keep half of that margin is handed to the
+        verifier, which proves the limits over continuous time (a stalled hinge of ~1e-5 costs
+        an attempt otherwise)."""
+        if any(v > 0 for k, v in terms.items() if k not in ("speed", "radius_rate")):
+            return False
+        keep = 1.0 - 0.5 * float(self.case.tube["rate_margin"])
+        t = torch.linspace(0.0, self.spec.horizon, 10 * self.t.shape[0] + 1, dtype=self.t.dtype)
+        with torch.no_grad():
+            _, _, dc, dr = net(t)
+            blocks = dc.reshape(dc.shape[0], self.agents, self.agent_dim)
+            speed = float(torch.linalg.norm(blocks, dim=-1).max())
+            rate = float(dr.abs().max())
+        return speed <= keep * self.l_c and rate <= keep * self.l_r
+
     def tracking_error(self, times: torch.Tensor, r: torch.Tensor, dc: torch.Tensor,
                        dr: torch.Tensor, d2c: torch.Tensor, d2r: torch.Tensor) -> torch.Tensor:
         """Hinge on the tracking proof's pointwise quantities on the grid (feedforward law):
@@ -341,8 +359,9 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         except NoTubeFoundError as exc:
             first = exc.report  # type: ignore[attr-defined]
             if progress:
-                print(f"train: the quick fit to the path found no tube in {first.epochs} epochs; "
-                      "starting again from the full fit", file=stream)
+                left = ", ".join(f"{k} {v:.3g}" for k, v in first.terms.items() if v > 0)
+                print(f"train: the quick fit to the path found no tube in {first.epochs} epochs "
+                      f"({left} left); starting again from the full fit", file=stream)
     return _attempt(spec, case, coll, warm, plan, progress, stream, t0, quick=False,
                     before=first if quick_first else None)
 
@@ -434,7 +453,8 @@ def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan
         epoch += offset
     report = TrainReport(epoch, seconds, exact_terms, rho_exact, objective.eta_hat, lip, history,
                          snapshots)
-    if any(v > 0 for v in exact_terms.values()):
+    if any(v > 0 for v in exact_terms.values()) and not objective.rates_within_half_margin(
+            net, exact_terms):
         error = NoTubeFoundError(no_tube_message(exact_terms, rho_exact, objective, epoch,
                                                  stopped))
         error.report = report  # type: ignore[attr-defined]
