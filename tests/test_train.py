@@ -209,10 +209,11 @@ def test_stall_on_a_rate_hinge_within_half_the_margin_is_handed_on(tmp_path, pea
                                                                    accepted) -> None:
     """A run stalled on a tiny speed hinge (target 0.9 L_c) whose peak speed on a fine grid is
     still below 0.95 L_c goes to the verifier; anything else stays 'no tube found'."""
-    (tmp_path / "t.stl").write_text(FAR_SPEC.replace("ball([100, 100], 0.5)", "ball([1, 1], 0.5)"))
+    (tmp_path / "t.stl").write_text(FAR_SPEC.replace("F[0,1] Far", "G[0,2] !Far"))
     (tmp_path / "t.yaml").write_text(
         "system: {model: double_integrator, velocity_limit: 2, acceleration_limit: 4,"
-        " initial_state: [0, 0]}\ntube: {L_c: 1.0, L_r: 0.2, grid_spacing: 0.1}\n")
+        " initial_state: [0, 0]}\ntube: {L_c: 1.0, L_r: 0.2, grid_spacing: 0.1}\n"
+        "controller: {law: paper}\n")
     case = load_case(tmp_path / "t.yaml")
     spec = parse_file(case.spec_path)
     coll = make_collocation(spec, case.tube, str(case.path))
@@ -225,5 +226,8 @@ def test_stall_on_a_rate_hinge_within_half_the_margin_is_handed_on(tmp_path, pea
             p.zero_()
         net.hidden[0].weight.fill_(1e-3)            # h = tanh(1e-3 s): dh/dt peaks at s = 0
         net.head.weight[0, 0] = peak / (1e-3 * 2.0 / spec.horizon)
+        net.head.bias[0] = net.head.weight[0, 0] * float(torch.tanh(torch.tensor(1e-3)))  # c(0) = x0
         net.head.bias[2] = 1.0
+    now, _ = objective.terms(net, 0.0)
+    assert all(float(v) == 0 for k, v in now.items() if k != "speed")  # only the speed hinge
     assert objective.rates_within_half_margin(net, terms) is accepted

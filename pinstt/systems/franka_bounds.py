@@ -166,6 +166,8 @@ def sin_cos(lo: np.ndarray, hi: np.ndarray, symbol: int) -> tuple[Aff, Aff]:
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     m = 0.5 * (lo + hi)
     h = np.maximum(hi - m, m - lo) * (1 + 2 * _U)
+    if np.any(h > np.pi):  # 1 - cos(h eps) <= 1 - cos h needs h <= pi
+        raise ValueError("sin_cos: a cell's half-width exceeds pi; split the joint box finer")
     sm, cm = np.sin(m), np.cos(m)
     one_minus_cos = 2.0 * np.sin(0.5 * h) ** 2 * (1 + 8 * _U) + _TINY
     h_minus_sin = h ** 3 / 6.0 * (1 + 8 * _U) + _TINY
@@ -514,7 +516,10 @@ def enclose(arm: ArmModel, q_lo: np.ndarray, q_hi: np.ndarray, qd_bar: Any,
     inv_m, inv_r, rho = inverse_enclosure(mm, mr)
     ev = np.linalg.eigvalsh(mm)
     n = N_JOINTS
-    ev_err = (4 * n * n) * _U * np.abs(mm).sum(axis=-1).max(axis=-1)   # eigvalsh's error, generously
+    # eigvalsh's error: LAPACK's backward-error bound p(n) u ||M|| with p(n) taken as 4 n^2 (an
+    # assumption about LAPACK, stated in docs/franka.md; on the certificate's grid the armature
+    # floor below is the larger bound, so it decides nothing there)
+    ev_err = (4 * n * n) * _U * np.abs(mm).sum(axis=-1).max(axis=-1)
     rad = spectral_norm_bound(mr) + ev_err
     arm_min = min(link.armature for link in arm.links)
     lam_lo = np.maximum(ev[:, 0] - rad, arm_min * (1 - 4 * _U))  # M = M_rigid (PSD) + armature

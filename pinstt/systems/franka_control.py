@@ -155,8 +155,9 @@ def stage1_check(ctl: FrankaTubeController, jacobians: np.ndarray, L_c: float, L
     """Task-space analogue of ``eqn:feas1`` at postures with Jacobians ``(K, 3, 7)``.
 
     Available: the inward end-effector speed the reference reaches at the tube boundary in the
-    worst direction, ``Psi(1) min(vbar, cap / (||J^+ u||_inf vbar / vbar + nullspace_speed))``
-    times ``sigma_min(J J^+)``. Required: ``L_c + L_r + ||J||_2 ||gamma_v||_2`` with gamma_v at
+    worst direction, ``Psi(1) min(vbar, (cap - sqrt(7) nullspace_speed) / ||J^+ u||_inf)``
+    times ``sigma_min(J J^+)``. Required: ``L_c + L_r + ||J||_2 ||gamma_v||_2`` plus the posture
+    term's own end-effector motion ``dls_damping / 2 sqrt(7) nullspace_speed``, with gamma_v at
     ``t`` (t = None: the funnel floor q_v; t = 0: p_v). A sufficient, conservative condition.
     """
     jac = np.asarray(jacobians, dtype=float).reshape(-1, 3, N_JOINTS)
@@ -164,14 +165,17 @@ def stage1_check(ctl: FrankaTubeController, jacobians: np.ndarray, L_c: float, L
     dirs = _sphere()
     per_unit = np.abs(np.einsum("kij,nj->kni", jpinv, dirs)).max(axis=2)    # (K, n) rad/s/(m/s)
     cap = float(ctl.qdot_r_cap.min())
-    null = ctl.nullspace_speed if ctl.nullspace_gain > 0 else 0.0
+    # (I - J^+ J) pull takes up to sqrt(7) nullspace_speed of the cap (||I - J^+ J||_2 <= 1) and
+    # moves the end-effector by up to dls_damping / 2 times that (||J (I - J^+ J)||_2 <= lam / 2)
+    null = N_JOINTS ** 0.5 * ctl.nullspace_speed if ctl.nullspace_gain > 0 else 0.0
     speed = np.minimum(ctl.vbar, np.maximum(cap - null, 0.0) / per_unit).min(axis=1)  # (K,)
     jjp = np.einsum("kij,kjl->kil", jac, jpinv)
     shrink = np.linalg.eigvalsh(0.5 * (jjp + np.transpose(jjp, (0, 2, 1))))[:, 0]
     available = ctl.psi.at_one * speed * shrink
     gamma = ctl.funnel.q_v if t is None else ctl.funnel.width(float(t))
     jnorm = np.linalg.norm(jac, ord=2, axis=(1, 2))
-    required = float(L_c) + float(L_r) + jnorm * float(np.linalg.norm(gamma))
+    required = (float(L_c) + float(L_r) + jnorm * float(np.linalg.norm(gamma))
+                + 0.5 * ctl.dls_damping * null)
     margins = available - required
     return Check(bool(np.all(margins >= 0)), float(margins.min()), {
         "condition": "eqn:feas1 (task space, through J^+ and the joint-speed cap)",

@@ -22,6 +22,7 @@ from pinstt.errors import ConfigError
 from pinstt.tube.checks import CheckResult
 
 PART = "tracking"
+N_JOINTS = 7
 #: the joint box's split for the certificate (joint 1 is not split: nothing depends on q1)
 CERT_SPLITS = (1, 2, 2, 2, 2, 2, 2)
 MODEL_CLASS_KEYS = ("payload_mass", "payload_offset", "damping")
@@ -74,15 +75,26 @@ def jdot_bound(arm: Any, qd_bar: np.ndarray) -> float:
     return float(np.sqrt(np.sum(np.square(cols))) * (1 + 1e-12))
 
 
+def scaling_lipschitz(ctl: Any) -> float:
+    """Lipschitz constant in the inf-norm of the joint-speed scaling y -> y / max(1, max_i
+    |y_i| / cap_i): the radial retraction onto the unit ball of the weighted norm max_i |y_i| /
+    cap_i is 2-Lipschitz in that norm, so 2 cap_max / cap_min in the inf-norm (2 for equal
+    caps)."""
+    cap = np.asarray(ctl.qdot_r_cap, dtype=float)
+    return 2.0 * float(cap.max() / cap.min())
+
+
 def reference_rate_bound(ctl: Any, arm: Any, qd_bar: np.ndarray, jnorm: float, r_min: float,
                          dc_max: float, dr_max: float) -> dict[str, float]:
     """Sound bound of |d qdot_r,i / dt| for every joint (docs/franka.md): y = pull + J^+ (v_r -
-    J pull), qdot_r = y / max(1, ||y||_inf / cap) (2-Lipschitz in the inf-norm), with
+    J pull), qdot_r = y / max(1, max_i |y_i| / cap_i) (:func:`scaling_lipschitz`), with
     ||J^+|| <= 1/(2 lambda), ||d J^+/dt|| <= 2.25 ||J'|| / lambda^2, the paper law's
     ||v_r'|| <= vbar M (||J|| ||qdot|| + ||c'|| + |r'|) / r and ||pull'|| <= k_n ||qdot||."""
     lam = ctl.dls_damping
     if lam <= 0:
         return {"bound": math.inf, "reason": "dls_damping = 0: J^+ is unbounded near singularities"}
+    if not r_min > 0:
+        return {"bound": math.inf, "reason": "the tube's proven radius bound is not positive"}
     consts = ctl.psi.constants()
     m_psi = max(consts.slope_sup, consts.ratio_sup)
     qd2 = float(np.linalg.norm(qd_bar))
@@ -94,7 +106,7 @@ def reference_rate_bound(ctl: Any, arm: Any, qd_bar: np.ndarray, jnorm: float, r
     dv_r = ctl.vbar * m_psi * (jnorm * qd2 + dc_max + dr_max) / r_min
     jp, djp = 1.0 / (2 * lam), 2.25 * jdot / lam ** 2
     dy = dpull + djp * (v_r + jnorm * pull) + jp * (dv_r + jdot * pull + jnorm * dpull)
-    return {"bound": float(2.0 * dy * (1 + 1e-9)), "jdot": jdot, "dv_r": dv_r,
+    return {"bound": float(scaling_lipschitz(ctl) * dy * (1 + 1e-9)), "jdot": jdot, "dv_r": dv_r,
             "pinv": jp, "pinv_rate": djp, "y_rate": dy}
 
 
@@ -146,7 +158,7 @@ def arm_tracking(case: Any, params: Any, x0: np.ndarray, c0: np.ndarray, r0: flo
     consts = ctl.psi.constants()
     m_psi = max(consts.slope_sup, consts.ratio_sup)
     v_err = ctl.vbar * m_psi * f32_errors[0] / max(r0 - f32_errors[0], 1e-300) \
-        / (2 * max(ctl.dls_damping, 1e-300)) * 2.0   # ||J^+|| ||dv_r/dc|| error, scaling x2
+        / (2 * max(ctl.dls_damping, 1e-300)) * scaling_lipschitz(ctl)  # ||J^+|| ||dv_r/dc||
     m0 = p_v - np.abs(qd_r0[0]) - v_err
     checks.append(CheckResult(
         "initial_velocity", "|e_v(0)| = |qdot_r(0)| < p_v per joint (the arm starts at rest; "
@@ -178,24 +190,29 @@ def arm_tracking(case: Any, params: Any, x0: np.ndarray, c0: np.ndarray, r0: flo
     lam = ctl.dls_damping
     pinv = np.where(sig_lo > lam, sig_lo / (sig_lo ** 2 + lam ** 2), 1.0 / (2 * max(lam, 1e-300)))
     cap = float(ctl.qdot_r_cap.min())
-    null = ctl.nullspace_speed if ctl.nullspace_gain > 0 else 0.0
+    # the posture term (I - J^+ J) pull: ||I - J^+ J||_2 <= 1 and each |pull_i| <= nullspace_speed,
+    # so it takes up to sqrt(7) nullspace_speed of the cap in the inf-norm; with damping it also
+    # moves the end-effector, ||J (I - J^+ J)||_2 = max sigma lam^2 / (sigma^2 + lam^2) <= lam / 2
+    null = math.sqrt(N_JOINTS) * ctl.nullspace_speed if ctl.nullspace_gain > 0 else 0.0
     speed = np.minimum(ctl.vbar, max(cap - null, 0.0) / pinv)
     shrink = sig_lo ** 2 / (sig_lo ** 2 + lam ** 2) if lam > 0 else (sig_lo > 0).astype(float)
     available = ctl.psi.at_one * speed * shrink
-    required = dc_max + dr_max + jn_hi * float(np.linalg.norm(gamma_max))
+    required = (dc_max + dr_max + jn_hi * float(np.linalg.norm(gamma_max))
+                + 0.5 * lam * null * (1 + 1e-12))
     s1 = available - required
     k1 = int(np.argmin(s1))
     witness = _sigma_witness(plant, lo, hi)
     checks.append(CheckResult(
-        "stage1", "Psi(1) min(vbar, (cap - nullspace_speed) / ||J^+||) sigma_min(J J^+) > "
-                  "||c'|| + |r'| + ||J|| ||gamma_v|| on every cell of the joint box (task-space "
-                  "eqn:feas1 through J^+)",
+        "stage1", "Psi(1) min(vbar, (cap - sqrt(7) nullspace_speed) / ||J^+||) sigma_min(J J^+) > "
+                  "||c'|| + |r'| + ||J|| ||gamma_v|| + lam/2 sqrt(7) nullspace_speed on every cell "
+                  "of the joint box (task-space eqn:feas1 through J^+)",
         bool(np.min(s1) > 0), float(required[k1]), float(available[k1]), float(np.min(s1)),
         {"cell_lo": lo[k1].tolist(), "cell_hi": hi[k1].tolist()},
         {"sigma_min_lower_bound": float(np.min(sig_lo)), "jacobian_norm_bound": jnorm,
          "witness": witness}, PART))
 
-    # 5. the joint reference's acceleration (sound, everywhere in the box's complement too)
+    # 5. the joint reference's acceleration: sound while x is in the tube, qdot in the funnel
+    # (|qdot| <= qd_bar) and q in the box (jnorm); the checks above say whether those hold
     ref = reference_rate_bound(ctl, arm, qd_bar, jnorm, r_min, dc_max, dr_max)
     a_r = ref["bound"]
 

@@ -208,8 +208,13 @@ class TubeObjective:
         an attempt otherwise)."""
         if any(v > 0 for k, v in terms.items() if k not in ("speed", "radius_rate")):
             return False
+        with torch.no_grad():  # the terms of the network as it is now, not before its last step
+            now, _ = self.terms(net, 0.0)
+        if any(float(v) > 0 for k, v in now.items() if k not in ("speed", "radius_rate")):
+            return False
         keep = 1.0 - 0.5 * float(self.case.tube["rate_margin"])
-        t = torch.linspace(0.0, self.spec.horizon, 10 * self.t.shape[0] + 1, dtype=self.t.dtype)
+        t = torch.linspace(0.0, self.spec.horizon, 10 * (self.t.shape[0] - 1) + 1,
+                           dtype=self.t.dtype)
         with torch.no_grad():
             _, _, dc, dr = net(t)
             blocks = dc.reshape(dc.shape[0], self.agents, self.agent_dim)
@@ -453,8 +458,14 @@ def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan
         epoch += offset
     report = TrainReport(epoch, seconds, exact_terms, rho_exact, objective.eta_hat, lip, history,
                          snapshots)
-    if any(v > 0 for v in exact_terms.values()) and not objective.rates_within_half_margin(
-            net, exact_terms):
+    stalled = any(v > 0 for v in exact_terms.values())
+    if stalled and objective.rates_within_half_margin(net, exact_terms):
+        if progress:
+            left = ", ".join(f"{k} {v:.3g}" for k, v in exact_terms.items() if v > 0)
+            print(f"train: stopped with {left} above the (1 - rate_margin) targets, within half "
+                  "the rate margin on a 10x finer grid: the verifier decides", file=stream)
+        return net, report
+    if stalled:
         error = NoTubeFoundError(no_tube_message(exact_terms, rho_exact, objective, epoch,
                                                  stopped))
         error.report = report  # type: ignore[attr-defined]
