@@ -47,13 +47,19 @@ def test_plot_3d_run(tmp_path: Path) -> None:
                 ["nominal_spacetime.png", "nominal_topdown.png", "nominal_signals.png"])
 
 
-def test_plot_multi_agent_run(tmp_path: Path) -> None:
+def _moving_pair(radius: float) -> tuple[AnalyticTube, dict]:
+    """Two agents 2 m apart moving at (0.2, 0.1) m/s in balls of ``radius``, and their system."""
     off = np.array([1.0, 0.0, -1.0, 0.0])
     tube = AnalyticTube(lambda t: np.tile(np.stack([0.2 * t, 0.1 * t], -1), (1, 2)) + off,
                         lambda t: np.tile(np.full((t.shape[0], 2), [0.2, 0.1]), (1, 2)),
-                        lambda t: 0.5 + 0 * t, lambda t: 0 * t, 4, 10.0)
+                        lambda t: radius + 0 * t, lambda t: 0 * t, 4, 10.0)
     system = {"model": "multi_agent", "agents": 2, "dim": 2, "velocity_limit": 0.5,
               "acceleration_limit": 1.0, "initial_state": [[1, 0], [-1, 0]]}
+    return tube, system
+
+
+def test_plot_multi_agent_run(tmp_path: Path) -> None:
+    tube, system = _moving_pair(0.5)
     res = run_scenario(tube, system, {"p_v": 0.05, "q_v": 0.01, "mu_v": 1.0,
                                       "agent_radius": "joint_inner"}, None, dt=0.05)
     log, _ = write_simulation_log(res, tmp_path / "formation.mcap")
@@ -63,12 +69,7 @@ def test_plot_multi_agent_run(tmp_path: Path) -> None:
 
 def test_plot_multi_agent_names_from_metadata(tmp_path: Path) -> None:
     """The spec's agent and component names reach the figures through the log's metadata."""
-    off = np.array([1.0, 0.0, -1.0, 0.0])
-    tube = AnalyticTube(lambda t: np.tile(np.stack([0.2 * t, 0.1 * t], -1), (1, 2)) + off,
-                        lambda t: np.tile(np.full((t.shape[0], 2), [0.2, 0.1]), (1, 2)),
-                        lambda t: 0.02 + 0 * t, lambda t: 0 * t, 4, 10.0)
-    system = {"model": "multi_agent", "agents": 2, "dim": 2, "velocity_limit": 0.5,
-              "acceleration_limit": 1.0, "initial_state": [[1, 0], [-1, 0]]}
+    tube, system = _moving_pair(0.02)
     res = run_scenario(tube, system, {"p_v": 0.05, "q_v": 0.01, "mu_v": 1.0}, None, dt=0.05)
     log, _ = write_simulation_log(res, tmp_path / "pair.mcap", extra_meta={
         "components": ["east", "north"], "agent_names": ["lead", "wing"]})
