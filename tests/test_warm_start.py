@@ -228,3 +228,24 @@ def test_quick_attempt_certifies_and_falls_back_when_it_fails(tmp_path: Path,
     stream = io.StringIO()
     train_module.train(spec, case, coll, progress=True, plan=plan, stream=stream)
     assert "quick fit" not in stream.getvalue()
+
+
+def test_fit_stops_once_it_already_is_a_tube(tmp_path: Path) -> None:
+    """``done`` is asked every DONE_EVERY steps; a yes ends the fit there, a no never does."""
+    from pinstt.tube.warm_start import DONE_EVERY
+
+    case, spec = case_2d(tmp_path, f"    epochs: {3 * DONE_EVERY}\n    learning_rate: 0.01\n"
+                                   "    waypoints: [{t: 0, at: A}, {t: 8, at: B}]\n")
+    coll = make_collocation(spec, case.tube, str(case.path))
+    asked: list[int] = []
+
+    def yes_on_second(net) -> bool:  # noqa: ANN001
+        asked.append(1)
+        return len(asked) == 2
+
+    torch.manual_seed(0)
+    report = warm_start(build_network(spec, case), spec, case, coll, done=yes_on_second)
+    assert report.epochs == 2 * DONE_EVERY and len(asked) == 2
+    torch.manual_seed(0)
+    report = warm_start(build_network(spec, case), spec, case, coll, done=lambda net: False)
+    assert report.epochs == 3 * DONE_EVERY

@@ -384,14 +384,20 @@ def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan
     torch.manual_seed(int(settings["seed"]))
     dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
     net = build_network(spec, case).to(dtype)
-    if warm:
-        from pinstt.tube.warm_start import warm_start
-
-        warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan,
-                   setting=warm, quick=quick)
     objective = TubeObjective(spec, case, coll, dtype)
     lip = objective.lipschitz
     weights = {"start_velocity": 1.0, "tracking": 1.0, **settings["weights"]}
+    if warm:
+        from pinstt.tube.warm_start import warm_start
+
+        def accepted(candidate: TubeNet) -> bool:
+            """Whether every weighted loss term of the exact objective is zero already."""
+            with torch.no_grad():
+                terms, _ = objective.terms(candidate, 0.0)
+            return all(float(weights[k]) * float(v) == 0.0 for k, v in terms.items())
+
+        warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan,
+                   setting=warm, quick=quick, done=accepted)
     learning_rate, soft_temperature = schedule(settings, warm=bool(warm))
     opt = Adam(net.parameters(), lr=learning_rate)
     # halve the step when the exact loss plateaus: hinges then settle at exactly zero

@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -71,6 +72,8 @@ QUICK_EPOCHS, QUICK_LEARNING_RATE = 300, 0.01
 #: ridge of that least-squares solve, relative to the features' scale (keeps the head small, and
 #: with it the tube's second derivative, which the tracking proof bounds)
 QUICK_RIDGE = 1e-5
+#: steps between the fit's checks of whether it already is a tube (train's ``done``)
+DONE_EVERY = 250
 
 
 @dataclass
@@ -290,12 +293,15 @@ def fit_head(net: TubeNet, t: torch.Tensor, goal: torch.Tensor, goal_v: torch.Te
 
 def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation, *,
                stream: Any = None, plan: Any = None, setting: Any = None,
-               quick: bool = False) -> WarmStartReport:
+               quick: bool = False, done: Callable[[TubeNet], bool] | None = None
+               ) -> WarmStartReport:
     """Fit ``net`` (in place) to the case's ``training.warm_start`` path (its waypoints, or the
     planner's plan.npz ``plan`` when the setting is ``plan``); ``setting`` overrides the case's
     (train passes 'plan' for a plan given to a case that states no warm start). ``quick``:
     smooth-step features on the path's corner time scale (or the stated timescale), the head by
-    least squares (:func:`fit_head`), then at most QUICK_EPOCHS Adam steps."""
+    least squares (:func:`fit_head`), then at most QUICK_EPOCHS Adam steps. ``done``: asked
+    every DONE_EVERY steps whether the fit already is a tube training would accept (every loss
+    term zero); the fit stops there, since more of it would only be undone by training."""
     from pinstt.tube.task import initial_state
 
     start = time.perf_counter()
@@ -364,6 +370,10 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
             sched.step()
             if epoch % 25 == 0 or epoch == epochs:
                 bar.set(epoch, f"fit loss {float(loss.detach()):.3e}")
+            if done is not None and epoch % DONE_EVERY == 0 and epoch < epochs and done(net):
+                bar.set(epoch, f"fit loss {float(loss.detach()):.3e}; already a tube, fit stops")
+                epochs = epoch
+                break
     with torch.no_grad():
         c, r, dc, _ = net(t)
         report = WarmStartReport(
