@@ -7,7 +7,6 @@ need a real process to signal) on the fast benchmark case stlfrag-2, built once 
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import signal
 import stat
@@ -22,6 +21,7 @@ import numpy as np
 import pytest
 
 from pinstt.artifacts import file_mode
+from _pipeline import built_case
 from pinstt.cli import main
 
 pytestmark = pytest.mark.slow
@@ -40,26 +40,8 @@ def run_cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, s
 @pytest.fixture(scope="module")
 def built(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     """A folder with specs/ and every artifact of stlfrag-2 (cwd while the tests run)."""
-    root = tmp_path_factory.mktemp("failures")
-    shutil.copytree(ROOT / "specs", root / "specs")
-    old_cwd = os.getcwd()
-    os.chdir(root)
-    try:
-        a = f"artifacts/{CASE}"
-        case = f"specs/{CASE}.yaml"
-        for argv in (["sample", "--case", case, "-o", f"{a}/collocation.npz"],
-                     ["train", "--case", case, "--collocation", f"{a}/collocation.npz",
-                      "-o", f"{a}/tube.npz", "--log", f"{a}/logs/train.mcap", "--quiet"],
-                     ["verify", "--case", case, "--tube", f"{a}/tube.npz",
-                      "-o", f"{a}/certificate.json", "--log", f"{a}/logs/verify.mcap"],
-                     ["export", "--tube", f"{a}/tube.npz", "--certificate",
-                      f"{a}/certificate.json", "-o", f"{a}/verified.onnx"],
-                     ["simulate", "--case", case, "--tube", f"{a}/verified.onnx",
-                      "--scenario", "nominal", "-o", f"{a}/sim/nominal.mcap"]):
-            assert main(argv) == 0, argv
+    with built_case(tmp_path_factory.mktemp("failures"), CASE, simulate=True) as root:
         yield root
-    finally:
-        os.chdir(old_cwd)
 
 
 # ----------------------------------------------------------------------------------------

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -17,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from _pipeline import built_case
 from pinstt.cli import main
 
 pytestmark = pytest.mark.slow
@@ -37,23 +37,8 @@ print(json.dumps({"code": code, "loaded": sorted(m for m in %r if m in sys.modul
 @pytest.fixture(scope="module")
 def built(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     """specs/ and every artifact of stlfrag-2, made in this process."""
-    root = tmp_path_factory.mktemp("startup")
-    shutil.copytree(ROOT / "specs", root / "specs")
-    old = os.getcwd()
-    os.chdir(root)
-    try:
-        a, case = f"artifacts/{CASE}", f"specs/{CASE}.yaml"
-        for argv in (["sample", "--case", case, "-o", f"{a}/collocation.npz"],
-                     ["train", "--case", case, "--collocation", f"{a}/collocation.npz",
-                      "-o", f"{a}/tube.npz", "--quiet"],
-                     ["verify", "--case", case, "--tube", f"{a}/tube.npz",
-                      "-o", f"{a}/certificate.json"],
-                     ["export", "--tube", f"{a}/tube.npz", "--certificate",
-                      f"{a}/certificate.json", "-o", f"{a}/verified.onnx"]):
-            assert main(argv) == 0, argv
+    with built_case(tmp_path_factory.mktemp("startup"), CASE) as root:
         yield root
-    finally:
-        os.chdir(old)
 
 
 def loaded(root: Path, argv: list[str]) -> list[str]:
