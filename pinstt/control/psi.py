@@ -127,6 +127,12 @@ class PsiConstants:
     ratio_sup: float
     inverse: Callable[[np.ndarray], np.ndarray]
 
+    @property
+    def map_lipschitz(self) -> float:
+        """max(slope_sup, ratio_sup): the Lipschitz constant on the unit ball of the paper's
+        Stage I map e -> Psi(||e||) e / ||e|| (radially Psi', tangentially Psi(e) / e)."""
+        return max(self.slope_sup, self.ratio_sup)
+
 
 def _bisect(f: Callable[[float], float], lo: float, hi: float) -> float:
     """A root of the increasing-sign-change function f on [lo, hi], to full precision."""

@@ -136,7 +136,7 @@ def reference_rate_bound(b: CellBounds, setup: TrackingSetup, zeta: float) -> di
         # |dv_r| <= |d c'| + zeta |d r'| + (|r'| + beta)(||d c|| + zeta |d r|) / r
         v_err = rate_tol * (1.0 + zeta) + (dr + beta) * tol / r
         return {"a_r": a_r, "velocity": velocity, "v_r_error": v_err, "beta": beta}
-    m = max(setup.consts.slope_sup, setup.consts.ratio_sup)
+    m = setup.consts.map_lipschitz
     rel = (setup.vbar + _agent_norm(b.gamma_hi, setup) + _agent_norm(b.abs_dc, setup))
     a_r = _to_axes(setup.vbar * m * (rel + b.abs_dr[:, None]) / b.r_lo[:, None], setup)
     velocity = _to_axes(setup.psi.at_one * setup.vbar + _agent_norm(b.gamma_hi, setup), setup)

@@ -95,8 +95,7 @@ def reference_rate_bound(ctl: Any, arm: Any, qd_bar: np.ndarray, jnorm: float, r
         return {"bound": math.inf, "reason": "dls_damping = 0: J^+ is unbounded near singularities"}
     if not r_min > 0:
         return {"bound": math.inf, "reason": "the tube's proven radius bound is not positive"}
-    consts = ctl.psi.constants()
-    m_psi = max(consts.slope_sup, consts.ratio_sup)
+    m_psi = ctl.psi.constants().map_lipschitz
     qd2 = float(np.linalg.norm(qd_bar))
     jdot = jdot_bound(arm, qd_bar)
     k_n = ctl.nullspace_gain
@@ -156,7 +155,7 @@ def arm_tracking(case: Any, params: Any, x0: np.ndarray, c0: np.ndarray, r0: flo
     x_0, jac0 = plant.kin.position_jacobian(plant.q0)
     _, qd_r0 = ctl.joint_reference(x_0, plant.q0[None, :], jac0, c0, r0)
     consts = ctl.psi.constants()
-    m_psi = max(consts.slope_sup, consts.ratio_sup)
+    m_psi = consts.map_lipschitz
     v_err = ctl.vbar * m_psi * f32_errors[0] / max(r0 - f32_errors[0], 1e-300) \
         / (2 * max(ctl.dls_damping, 1e-300)) * scaling_lipschitz(ctl)  # ||J^+|| ||dv_r/dc||
     m0 = p_v - np.abs(qd_r0[0]) - v_err

@@ -208,14 +208,13 @@ class TubeObjective:
         an attempt otherwise)."""
         if any(v > 0 for k, v in terms.items() if k not in ("speed", "radius_rate")):
             return False
-        with torch.no_grad():  # the terms of the network as it is now, not before its last step
-            now, _ = self.terms(net, 0.0)
-        if any(float(v) > 0 for k, v in now.items() if k not in ("speed", "radius_rate")):
-            return False
         keep = 1.0 - 0.5 * float(self.case.tube["rate_margin"])
         t = torch.linspace(0.0, self.spec.horizon, 10 * (self.t.shape[0] - 1) + 1,
                            dtype=self.t.dtype)
-        with torch.no_grad():
+        with torch.no_grad():  # the terms of the network as it is now, not before its last step
+            now, _ = self.terms(net, 0.0)
+            if any(float(v) > 0 for k, v in now.items() if k not in ("speed", "radius_rate")):
+                return False
             _, _, dc, dr = net(t)
             blocks = dc.reshape(dc.shape[0], self.agents, self.agent_dim)
             speed = float(torch.linalg.norm(blocks, dim=-1).max())
@@ -364,11 +363,16 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
         except NoTubeFoundError as exc:
             first = exc.report  # type: ignore[attr-defined]
             if progress:
-                left = ", ".join(f"{k} {v:.3g}" for k, v in first.terms.items() if v > 0)
                 print(f"train: the quick fit to the path found no tube in {first.epochs} epochs "
-                      f"({left} left); starting again from the full fit", file=stream)
+                      f"({_positive(first.terms)} left); starting again from the full fit",
+                      file=stream)
     return _attempt(spec, case, coll, warm, plan, progress, stream, t0, quick=False,
                     before=first if quick_first else None)
+
+
+def _positive(terms: dict[str, float]) -> str:
+    """The loss terms still above zero, as 'name value, ...' for a progress line."""
+    return ", ".join(f"{k} {v:.3g}" for k, v in terms.items() if v > 0)
 
 
 #: epochs of the quick first attempt (most successful ones in benchmarks/new_tasks.py take
@@ -467,9 +471,9 @@ def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan
     stalled = any(v > 0 for v in exact_terms.values())
     if stalled and objective.rates_within_half_margin(net, exact_terms):
         if progress:
-            left = ", ".join(f"{k} {v:.3g}" for k, v in exact_terms.items() if v > 0)
-            print(f"train: stopped with {left} above the (1 - rate_margin) targets, within half "
-                  "the rate margin on a 10x finer grid: the verifier decides", file=stream)
+            print(f"train: stopped with {_positive(exact_terms)} above the (1 - rate_margin) "
+                  "targets, within half the rate margin on a 10x finer grid: the verifier "
+                  "decides", file=stream)
         return net, report
     if stalled:
         error = NoTubeFoundError(no_tube_message(exact_terms, rho_exact, objective, epoch,
