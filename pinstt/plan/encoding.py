@@ -19,10 +19,12 @@ any time parametrisation that moves monotonically along each segment within its 
 * ``phi U[a,b] psi`` on segment i: some j >= i with z(psi, j), ``t_{i+1} + a <= t_j <= t_i + b -
   delta`` and z(phi, l) for i <= l < j (psi holds at t_j, phi on [t_i, t_j)).
 
-Dynamics: each segment is travelled from rest to rest with a trapezoidal speed profile (see
-pinstt.plan.timing), which meets per-axis limits |v_i| <= vbar_i and |a_i| <= abar_i whenever
-``|q_{k+1,i} - q_{k,i}| <= vbar_i (tau_k - kappa)``, kappa = max_i vbar_i / abar_i, tau_k the
-segment's duration: a linear constraint. Optionally each agent's 2-norm speed is bounded by L
+Dynamics: each segment either dwells (a binary ``moving_k = 0`` pins ``q_{k+1} = q_k``; it may
+last any time, even none, so a witness that must hold on a whole segment costs no time) or is
+travelled from rest to rest with a trapezoidal speed profile (see pinstt.plan.timing), which
+meets per-axis limits |v_i| <= vbar_i and |a_i| <= abar_i whenever
+``|q_{k+1,i} - q_{k,i}| <= vbar_i (tau_k - kappa moving_k)``, kappa = max_i vbar_i / abar_i,
+tau_k the segment's duration: linear constraints. Optionally each agent's 2-norm speed is bounded by L
 the same way, through an inscribed polygon (polyhedron in 3-D) of the norm ball.
 
 Big-M constants are the exact ranges of each linear expression over the workspace box (and
@@ -85,20 +87,27 @@ class Encoding:
         for k in (0, 1):
             for d in range(dim):
                 m.fix(self.q[k][d], float(p.x0[d]))
-        # knot time bounds: every moving segment lasts at least kappa
-        self.t_lo = [0.0, 0.0] + [(k - 1) * kappa for k in range(2, K + 2)]
-        self.t_hi = [0.0, 0.0] + [T - (K + 1 - k) * kappa for k in range(2, K + 2)]
+        # knot times are free in [0, T]: a segment that moves lasts at least kappa, one that
+        # dwells (binary moving_k = 0 pins q_{k+1} = q_k) may last any time, even none
+        self.t_lo = [0.0, 0.0] + [0.0] * K
+        self.t_hi = [0.0, 0.0] + [T] * K
         self.t_lo[-1] = self.t_hi[-1] = T
         self.t = [m.var(lo, max(lo, hi)) for lo, hi in zip(self.t_lo, self.t_hi)]
         self._t_bounds = {v: (lo, max(lo, hi)) for v, lo, hi in zip(self.t, self.t_lo, self.t_hi)}
+        self.moving = [m.binary() for _ in range(K + 1)]
+        m.fix(self.moving[0], 0.0)
         for k in range(1, K + 1):
-            m.row({self.t[k + 1]: 1.0, self.t[k]: -1.0}, lo=kappa)
+            m.row({self.t[k + 1]: 1.0, self.t[k]: -1.0}, lo=0.0)
+            mk = self.moving[k]
             for d in range(dim):
                 v = float(p.vmax[d])
-                # |q_{k+1} - q_k| <= v (t_{k+1} - t_k - kappa)
+                span = float(p.upper[d] - p.lower[d])
                 for sign in (1.0, -1.0):
+                    # |q_{k+1} - q_k| <= v (t_{k+1} - t_k - kappa moving_k)
                     m.row({self.q[k + 1][d]: sign, self.q[k][d]: -sign,
-                           self.t[k + 1]: -v, self.t[k]: v}, hi=-v * kappa)
+                           self.t[k + 1]: -v, self.t[k]: v, mk: v * kappa}, hi=0.0)
+                    # |q_{k+1} - q_k| <= span moving_k: a dwell does not move
+                    m.row({self.q[k + 1][d]: sign, self.q[k][d]: -sign, mk: -span}, hi=0.0)
             self._norm_speed(k)
 
     def _norm_speed(self, k: int) -> None:
@@ -111,16 +120,13 @@ class Encoding:
         bound = gamma * float(p.speed)
         for start in range(0, p.x0.size, n):
             for nj in dirs:
-                terms = {self.t[k + 1]: -bound, self.t[k]: bound}
+                terms = {self.t[k + 1]: -bound, self.t[k]: bound,
+                         self.moving[k]: bound * p.kappa}
                 for c in range(n):
                     if nj[c] != 0.0:
                         terms[self.q[k + 1][start + c]] = float(nj[c])
                         terms[self.q[k][start + c]] = -float(nj[c])
-                self.m.row(terms, hi=-bound * p.kappa)
-
-    def feasible_time_window(self) -> bool:
-        """Whether K segments of at least kappa fit into the horizon."""
-        return self.K * self.p.kappa <= self.p.horizon + 1e-9
+                self.m.row(terms, hi=0.0)
 
     # ---------------------------------------------------------------- formula
     def holds(self, node: nnf.Node, s: int) -> int:

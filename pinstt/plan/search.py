@@ -136,12 +136,6 @@ def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = 
         problem = build_problem(spec, case, settings, floor0 * step, 2 * dt)
         enc = Encoding(problem, segments)
         size = count(enc)
-        if not enc.feasible_time_window():
-            attempts.append(Attempt(segments, problem.rho, "infeasible", 0.0, size))
-            if progress:
-                progress(f"{segments} segments, floor {problem.rho:.4g}: infeasible (no timing "
-                         "fits the windows)")
-            continue
         sol = enc.m.solve(left, threads=int(settings["threads"]), seed=int(settings["seed"]))
         attempt = Attempt(segments, problem.rho, sol.status, sol.seconds, size)
         attempts.append(attempt)
