@@ -131,6 +131,22 @@ def test_a_stalled_loss_is_no_tube_found_exit_7_not_infeasible(case_copy, tmp_pa
     assert read_metadata(tmp_path / "train.mcap")["outcome"] == "no tube found"
 
 
+def test_rate_hinge_pulls_on_the_worst_point() -> None:
+    """One point in a thousand above its rate target weighs as much as its own excess (the
+    verifier bounds the supremum), not a thousandth of it; none above gives exactly zero."""
+    from pinstt.tube.train import rate_hinge
+
+    excess = torch.full((1000,), -0.1, dtype=torch.float64, requires_grad=True)
+    assert float(rate_hinge(excess)) == 0.0
+    with torch.no_grad():
+        excess[7] = 0.02
+    value = rate_hinge(excess)
+    value.backward()
+    assert float(value) == pytest.approx(0.02 + 0.02 / 1000)
+    assert float(excess.grad[7]) == pytest.approx(1 + 1 / 1000)
+    assert float(excess.grad.abs().sum()) == pytest.approx(1 + 1 / 1000)
+
+
 def test_no_tube_message_names_each_target_and_setting(case_copy) -> None:
     """Each term is reported against the target training held it to, not the declared limit."""
     case = load_case(case_copy("stlfrag-2"))
@@ -142,7 +158,7 @@ def test_no_tube_message_names_each_target_and_setting(case_copy) -> None:
     text = no_tube_message(terms, 0.05, obj, 900, "the loss stopped improving")
     assert "900 epochs (the loss stopped improving) with 2 loss term(s)" in text
     assert (f"(1 - rate_margin)·L_r = {keep:g}·{case.tube['L_r']:g} = "
-            f"{keep * case.tube['L_r']:.4g} m/s (mean excess 0.0007)") in text
+            f"{keep * case.tube['L_r']:.4g} m/s (mean + largest excess 0.0007)") in text
     assert f"(1 - rate_margin)·L_c = {keep:g}·{case.tube['L_c']:g}" in text
     assert "change tube.L_r, tube.rate_margin" in text and "change tube.L_c" in text
     assert "robustness =" not in text  # only the positive terms are listed

@@ -111,6 +111,14 @@ def start_fraction(case: CaseConfig, dim: int) -> float:
 
 
 
+def rate_hinge(excess: torch.Tensor) -> torch.Tensor:
+    """Hinge of a rate bound: the mean excess plus the largest one. The verifier bounds the
+    supremum, and the mean alone barely pulls on the few points left above the target (measured
+    on benchmarks/new_tasks.py: 5 of 40 tasks then needed 500-1200 epochs or a second attempt
+    for a tail of ~1e-4; with the max term every one finished in at most 150)."""
+    return torch.relu(excess).mean() + torch.relu(excess.max())
+
+
 class TubeObjective:
     """The training loss on a collocation set; ``terms`` returns each hinge term."""
 
@@ -186,8 +194,8 @@ class TubeObjective:
         terms = {
             "radius": torch.relu(self.r_min - r).mean(),
             "robustness": torch.relu(self.delta - self.eta_hat - rho).sum(),
-            "speed": torch.relu(speed - self.speed_limit).mean(),
-            "radius_rate": torch.relu(dr.abs() - self.rate_limit).mean(),
+            "speed": rate_hinge(speed - self.speed_limit),
+            "radius_rate": rate_hinge(dr.abs() - self.rate_limit),
             "start": torch.relu(self.start_distance(c[0]) - self.start_fraction * r[0]
                                 + self.start_margin),
         }
@@ -503,10 +511,11 @@ def term_targets(obj: TubeObjective, terms: dict[str, float], rho: float) -> dic
                       f"{' - eta_hat' if obj.eta_hat else ''} = {obj.delta - obj.eta_hat:.4g} m "
                       f"(short by {terms.get('robustness', 0.0):.4g} in all)",
         "speed": f"each agent's ||dc_i/dt|| must stay within (1 - rate_margin)·L_c = "
-                 f"{keep:g}·{obj.l_c:g} = {obj.speed_limit:.4g} m/s (mean excess "
+                 f"{keep:g}·{obj.l_c:g} = {obj.speed_limit:.4g} m/s (mean + largest excess "
                  f"{terms.get('speed', 0.0):.3g} m/s)",
         "radius_rate": f"|dr/dt| must stay within (1 - rate_margin)·L_r = {keep:g}·{obj.l_r:g} = "
-                       f"{obj.rate_limit:.4g} m/s (mean excess {terms.get('radius_rate', 0.0):.3g})",
+                       f"{obj.rate_limit:.4g} m/s (mean + largest excess "
+                       f"{terms.get('radius_rate', 0.0):.3g})",
         "radius": f"r must stay within [r_min, r_max] = [{obj.r_min:g}, "
                   f"{'none' if obj.r_max is None else f'{float(obj.r_max):g}'}] m (mean excess "
                   f"{terms.get('radius', 0.0):.3g} m)",
