@@ -7,7 +7,10 @@ Needs the four tubes (``snakemake --cores 1 artifacts/<task>/verified.onnx``) an
 (offline + online, as the paper splits them), the maximum input per scenario, and the
 robustness / satisfaction of every closed loop (pinstt's semantics on the run at 0.01 s). The
 paper's figures (RTX 3080 Ti desktop; baselines from their authors' setups) stand beside ours.
-All solvers run single-threaded on this machine's CPU.
+All solvers run single-threaded on this machine's CPU. Every method is timed the same way: its
+own work in this process, imports excluded; PINSTT's offline stages (sample, plan, train,
+verify) are run here for that, and their tube is checked to be the workflow's own. The
+workflow's separate CLI processes, start-ups included, are printed beside.
 """
 
 from __future__ import annotations
@@ -45,9 +48,14 @@ def run_task(name: str, log: list[str]) -> list[BaselineResult]:
     task = load_task(name, ROOT / "specs")
     out: list[BaselineResult] = []
     say = lambda s: (print(f"  {name}: {s}", file=sys.stderr, flush=True))  # noqa: E731
+    synth = ours.synthesise(name, ROOT / "specs", ROOT / "artifacts")
     for scen, cfg in OURS_SCENARIOS.items():
         r, _ = ours.simulate(name, cfg, ROOT / "specs", ROOT / "artifacts")
         r.scenario = scen
+        # timed as the baselines are: the stages' work in this process, after the imports
+        r.extra["offline_process_s"] = r.offline_s
+        r.offline_s = synth["total"]
+        r.extra["synthesis"] = synth
         out.append(r)
     say("PINSTT done")
     try:
@@ -99,6 +107,20 @@ def time_table(results: list[BaselineResult], tasks: list[str]) -> str:
     return "\n".join(rows)
 
 
+def synthesis_table(ours_nominal: list[BaselineResult]) -> str:
+    """PINSTT's stages in process, its certificate, and the workflow's process times."""
+    rows = ["| task | stages in process (s) | total s | certified | same tube as the workflow's "
+            "| CLI processes wall s (CPU s) |", "| --- | --- | ---: | --- | --- | ---: |"]
+    for r in ours_nominal:
+        syn = r.extra["synthesis"]
+        stages = " + ".join(f"{k} {v:.2f}" for k, v in syn["seconds"].items())
+        same = {True: "yes", False: "NO", None: "–"}[syn["same_tube"]]
+        rows.append(f"| {r.task} | {stages} | {syn['total']:.2f} | "
+                    f"{'yes' if syn['certified'] else 'NO'} | {same} | "
+                    f"{r.extra['offline_process_s']:.1f} ({r.extra['offline_cpu_s']:.1f}) |")
+    return "\n".join(rows)
+
+
 def outcome_table(results: list[BaselineResult]) -> str:
     """Per method and task: max |u_i|, robustness and satisfied in each scenario (paper's max u beside)."""
     scen = list(SCENARIOS)
@@ -127,13 +149,15 @@ def main() -> None:
     log: list[str] = []
     results = [r for t in args.tasks for r in run_task(t, log)]
     print(f"machine: {platform.processor() or platform.machine()}, {platform.python_version()}, "
-          f"single-threaded solvers (HiGHS, OSQP, z3, torch CPU); PINSTT offline from "
-          f"artifacts/<task>/logs/*.benchmark.tsv (sample + plan + train + verify)\n")
+          f"single-threaded solvers (HiGHS, OSQP, z3, torch CPU); every method timed in this "
+          f"process, imports excluded (PINSTT: sample + plan + train + verify, run here)\n")
     print("Computation time (nominal run; MPC: all solves online):\n")
     print(time_table(results, args.tasks))
-    cpu = {r.task: r.extra.get("offline_cpu_s") for r in results if r.method == "PINSTT (ours)"}
-    print("\nPINSTT offline CPU seconds (the same jobs' cpu_time): "
-          + ", ".join(f"{t} {v:.1f}" for t, v in cpu.items() if v is not None))
+    print("\nPINSTT offline, stage by stage (in this process), and as the workflow's separate "
+          "CLI processes (artifacts/<task>/logs/*.benchmark.tsv: wall, with each process's "
+          "Python start-up and imports):\n")
+    print(synthesis_table([r for r in results if r.method == "PINSTT (ours)"
+                           and r.scenario == "nominal"]))
     print(f"load average when the run ended: {' / '.join(f'{x:.1f}' for x in os.getloadavg())}"
           f" on {os.cpu_count()} cores")
     print("\nInputs and outcome of every closed loop (limit 0.75 per axis; robustness: pinstt's, "

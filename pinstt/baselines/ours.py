@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import time
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,78 @@ def offline_seconds(case: str, artifacts: str | Path = "artifacts", column: str 
     """sample + plan + train + verify (the stages the case ran), wall or CPU seconds."""
     times = stage_seconds(case, artifacts, column)
     return float(sum(times.get(s, 0.0) for s in OFFLINE_STAGES))
+
+
+def _plan_stated(cfg: Any) -> bool:
+    """training.warm_start: plan in the case file (no plan is then an error)."""
+    training = cfg.data.get("training") or {}
+    return isinstance(training, dict) and training.get("warm_start") == "plan"
+
+
+def _uses_plan(cfg: Any) -> bool:
+    """Whether the workflow warm-starts the case from the planner (the Snakefile's uses_plan:
+    stated, or no warm start stated on a point-mass model)."""
+    training = cfg.data.get("training") or {}
+    stated = isinstance(training, dict) and training.get("warm_start") is not None
+    return _plan_stated(cfg) or (not stated and cfg.system["model"] in ("double_integrator",
+                                                                         "multi_agent"))
+
+
+def synthesise(case: str, specs: str | Path = "specs",
+               artifacts: str | Path = "artifacts") -> dict[str, Any]:
+    """The case's offline stages (sample, plan when the workflow uses it, train, verify) run in
+    this process and timed as the baselines are: each stage's own work, after the imports, so
+    the time is the method's and not Python's start-up. Returns the stage seconds, whether the
+    certificate's tube part passed, and whether the tube is the workflow's own (the same float64
+    weights as ``artifacts/<case>/tube.npz``: training is deterministic)."""
+    import tempfile
+
+    from pinstt.commands.common import load_case_and_spec
+    from pinstt.artifacts import make_meta
+    from pinstt.errors import ConfigError, InfeasibleError, PlanNotFoundError
+    from pinstt.plan.search import plan
+    from pinstt.plan.store import write_plan
+    from pinstt.tube.collocation import make_collocation
+    from pinstt.tube.params import net_params
+    from pinstt.tube.store import load_tube
+    from pinstt.tube.train import train
+    from pinstt.tube.verify import verify_tube
+
+    cfg, spec = load_case_and_spec(Path(specs, f"{case}.yaml"))
+    seconds: dict[str, float] = {}
+    clock = time.perf_counter
+    start = clock()
+    coll = make_collocation(spec, cfg.tube, str(cfg.path))
+    seconds["sample"] = clock() - start
+    with tempfile.TemporaryDirectory() as folder:
+        plan_file = None
+        if _uses_plan(cfg):
+            start = clock()
+            try:
+                found = plan(spec, cfg)
+                plan_file = Path(folder, "plan.npz")
+                write_plan(plan_file, found, make_meta("plan", {}, seed=None))
+            except (PlanNotFoundError, InfeasibleError, ConfigError):
+                if _plan_stated(cfg):
+                    raise
+                plan_file = None  # the workflow's --optional plan: training starts cold
+            seconds["plan"] = clock() - start
+        start = clock()
+        net, _ = train(spec, cfg, coll, progress=False, plan=plan_file)
+        seconds["train"] = clock() - start
+    start = clock()
+    params = net_params(net)
+    result = verify_tube(params, spec, cfg)
+    seconds["verify"] = clock() - start
+    same = None
+    stored_path = Path(artifacts, case, "tube.npz")
+    if stored_path.exists():
+        stored, _ = load_tube(stored_path)
+        mine = [params.head_w, params.head_b] + [a for layer in params.hidden for a in layer]
+        theirs = [stored.head_w, stored.head_b] + [a for layer in stored.hidden for a in layer]
+        same = all(np.array_equal(a, b) for a, b in zip(mine, theirs))
+    return {"seconds": seconds, "total": float(sum(seconds.values())),
+            "certified": bool(result.passed), "same_tube": same}
 
 
 def simulate(case: str, scenario: dict[str, Any] | str = "nominal", specs: str | Path = "specs",

@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
                      velocity_limit=result.vmax.tolist(), acceleration_limit=result.amax.tolist(),
                      peak_velocity=result.peak_velocity.tolist(),
                      peak_acceleration=result.peak_acceleration.tolist(),
-                     timing="rest to rest on every segment, trapezoidal speed profile",
+                     timing="rest to rest on every moving segment (trapezoidal speed profile); dwell segments hold still",
                      attempts=_attempts(result.attempts))
     write_plan(args.output, result, meta)
     write_plan_log(log_path, make_meta("log", {"plan": args.output}, stage="plan",

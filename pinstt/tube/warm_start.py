@@ -67,8 +67,10 @@ DEFAULT_EPOCHS = 3000
 #: training corrects what the fit leaves (benchmarks/new_tasks.py measures the result)
 PLAN_EPOCHS = 1000
 #: the quick fit to a plan (train's first attempt): the head solved by least squares on smooth-step
-#: features, then this many Adam steps at QUICK_LEARNING_RATE (benchmarks/new_tasks.py measures it)
-QUICK_EPOCHS, QUICK_LEARNING_RATE = 300, 0.01
+#: features, then this many Adam steps at QUICK_LEARNING_RATE. Measured over 40 generated tasks
+#: (benchmarks/new_tasks.py, seeds 0 and 7; fit + training in process): 0 steps 50 s in all,
+#: 25: 41 s, 50: 32 s, 100: 40 s, 300: 59 s; every one found a tube at each setting
+QUICK_EPOCHS, QUICK_LEARNING_RATE = 50, 0.01
 #: ridge of that least-squares solve, relative to the features' scale (keeps the head small, and
 #: with it the tube's second derivative, which the tracking proof bounds)
 QUICK_RIDGE = 1e-5
