@@ -26,3 +26,24 @@ rule all:
     input:
         all_targets(),
     default_target: True
+
+
+# Snakemake's scheduler starts a threading.Timer after each scheduling round (its job rate
+# limit, --max-jobs-per-timespan, default 100/1s) and never cancels it; the timer is not a
+# daemon, so Python waits up to a second for it after the last job. Cancelling the pending
+# timers once the run is over (they only wake a scheduler that has finished) ends the process
+# at once: measured about 1 s off every `snakemake` run.
+def cancel_pending_timers(log):
+    import threading
+
+    for thread in threading.enumerate():
+        if isinstance(thread, threading.Timer):
+            thread.cancel()
+
+
+onsuccess:
+    cancel_pending_timers(log)
+
+
+onerror:
+    cancel_pending_timers(log)
