@@ -137,12 +137,12 @@ def test_rate_hinge_pulls_on_the_worst_point() -> None:
     from pinstt.tube.train import rate_hinge
 
     excess = torch.full((1000,), -0.1, dtype=torch.float64, requires_grad=True)
-    assert float(rate_hinge(excess)) == 0.0
+    assert float(rate_hinge(excess).detach()) == 0.0
     with torch.no_grad():
         excess[7] = 0.02
     value = rate_hinge(excess)
     value.backward()
-    assert float(value) == pytest.approx(0.02 + 0.02 / 1000)
+    assert float(value.detach()) == pytest.approx(0.02 + 0.02 / 1000)
     assert float(excess.grad[7]) == pytest.approx(1 + 1 / 1000)
     assert float(excess.grad.abs().sum()) == pytest.approx(1 + 1 / 1000)
 
