@@ -16,7 +16,8 @@ from pinstt.errors import ConfigError
 from pinstt.stl.tube_bounds import tube_robustness
 from pinstt.tube.collocation import make_collocation
 from pinstt.tube.train import TubeObjective, build_network, initial_state
-from pinstt.tube.warm_start import Waypoint, hermite_path, parse_waypoints, warm_start
+from pinstt.tube.warm_start import (FIT_PER_MOVE, FIT_PER_SECOND, Waypoint, hermite_path,
+                                    parse_waypoints, waypoint_grid, warm_start)
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = ROOT / "specs"
@@ -57,6 +58,19 @@ def test_hermite_path_passes_the_waypoints_and_rests_where_told() -> None:
     assert np.max(np.abs(np.diff(vel, axis=0))) < 1e-2  # accel * dt, no jump of ~0.25
     # a pass-through waypoint keeps moving (Catmull-Rom tangent (p2 - p0) / (t2 - t0))
     assert np.allclose(vel[np.searchsorted(t, 4.0)], [0.25, 0.25], atol=1e-6)
+
+
+def test_waypoint_grid_resolves_every_move() -> None:
+    """The fit's grid has FIT_PER_SECOND samples a second, and FIT_PER_MOVE on the shortest move
+    (a hold does not count as a move), whatever the horizon."""
+    pts = [Waypoint(0.0, np.zeros(2)), Waypoint(10.0, np.ones(2), hold=5.0),
+           Waypoint(15.5, np.zeros(2)), Waypoint(40.0, np.ones(2))]
+    t = waypoint_grid(pts, 40.0)
+    step = float(np.diff(t).max())
+    assert t[0] == 0.0 and t[-1] == 40.0 and np.allclose(np.diff(t), step)
+    assert step <= 0.5 / FIT_PER_MOVE + 1e-12          # the 0.5 s move from 15 to 15.5 s
+    slow = waypoint_grid([Waypoint(0.0, np.zeros(2)), Waypoint(100.0, np.ones(2))], 100.0)
+    assert float(np.diff(slow).max()) <= 1.0 / FIT_PER_SECOND + 1e-12
 
 
 @pytest.mark.parametrize("entry, words", [
