@@ -131,3 +131,25 @@ def test_plot_methods_writes_a_labelled_png(tmp_path) -> None:  # noqa: ANN001
     path = plot_methods([("a", x), ("b", x[::-1])], region_primitives(dict(spec.regions)),
                         tmp_path / "m.png", "tiny", spec.layout.components)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_in_process_synthesis_is_the_workflows_own_tube(tmp_path) -> None:  # noqa: ANN001
+    """compare_methods times PINSTT's stages in process; that must be the same computation as
+    the CLI stages (plan, sample, train --plan, verify): the same weights, certified."""
+    import shutil
+    from pathlib import Path
+
+    from pinstt.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    shutil.copytree(root / "specs", tmp_path / "specs")
+    case, a = str(tmp_path / "specs/stlcg-2.yaml"), tmp_path / "artifacts/stlcg-2"
+    for argv in (["plan", "--case", case, "-o", str(a / "plan.npz"), "--quiet"],
+                 ["sample", "--case", case, "-o", str(a / "collocation.npz")],
+                 ["train", "--case", case, "--collocation", str(a / "collocation.npz"),
+                  "--plan", str(a / "plan.npz"), "-o", str(a / "tube.npz"), "--quiet"]):
+        assert main(argv) == 0, argv
+    result = ours.synthesise("stlcg-2", tmp_path / "specs", tmp_path / "artifacts")
+    assert result["certified"] and result["same_tube"] is True
+    assert set(result["seconds"]) == {"sample", "plan", "train", "verify"}
+    assert result["total"] == pytest.approx(sum(result["seconds"].values()))
