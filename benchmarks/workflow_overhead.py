@@ -4,8 +4,8 @@ From a fresh copy of Snakefile, workflow/, config/ and specs/ (no artifacts, no 
 runs ``snakemake --cores 2 artifacts/quadrotor/verified.onnx``, reads each stage's time from
 the rules' ``benchmark:`` files (``artifacts/quadrotor/logs/<rule>.benchmark.tsv``, column
 ``s``: the job's wall time, Python start-up and imports included), and prints the stages, their
-sum, the workflow's wall time, the overhead (wall - sum; the chain's jobs run one after the
-other, so the sum is the critical path; target < 10 s) and the wall time of the no-op rerun.
+critical path (sample and plan side by side, then train, verify, export), the workflow's wall
+time, the overhead (wall - critical path; target < 10 s) and the wall time of the no-op rerun.
 
 Run: ``.venv/bin/python benchmarks/workflow_overhead.py [--target T] [--keep]``.
 """
@@ -24,7 +24,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 WORKFLOW_FILES = ("Snakefile", "workflow", "config", "specs")
-STAGES = ("sample", "train", "verify", "export")
+#: the chain's stages in order; the first group runs side by side (--cores 2: sample and plan
+#: need nothing from each other), so the critical path takes its longest member
+STAGES = (("sample", "plan"), ("train",), ("verify",), ("export",))
 OVERHEAD_TARGET_S = 10.0
 
 
@@ -73,21 +75,23 @@ def main() -> None:
         noop, output = timed_snakemake(folder, args.target)
         if "Nothing to be done" not in output:
             sys.exit(f"the rerun was not a no-op:\n{output[-3000:]}")
-        stages = {s: stage_seconds(folder / case_dir / "logs" / f"{s}.benchmark.tsv")
-                  for s in STAGES}
+        logs = folder / case_dir / "logs"
+        stages = {s: stage_seconds(logs / f"{s}.benchmark.tsv") for group in STAGES
+                  for s in group if (logs / f"{s}.benchmark.tsv").exists()}
     finally:
         if args.keep:
             print(f"(kept {folder})")
         else:
             shutil.rmtree(folder, ignore_errors=True)
 
-    total = sum(stages.values())
+    total = sum(max((stages[s] for s in group if s in stages), default=0.0) for group in STAGES)
     overhead = wall - total
     verdict = "ok" if overhead < OVERHEAD_TARGET_S else "OVER TARGET"
     rows = [(f"stage {name}", f"{secs:.2f}") for name, secs in stages.items()]
-    rows += [("sum of the stages' own times", f"{total:.2f}"),
+    rows += [("critical path of the stages' own times (sample | plan side by side)",
+              f"{total:.2f}"),
              (f"snakemake --cores 2 {args.target} (fresh copy)", f"{wall:.2f}"),
-             (f"overhead (wall - sum; target < {OVERHEAD_TARGET_S:g} s)", f"{overhead:.2f}  {verdict}"),
+             (f"overhead (wall - critical path; target < {OVERHEAD_TARGET_S:g} s)", f"{overhead:.2f}  {verdict}"),
              ("no-op rerun (Nothing to be done)", f"{noop:.2f}")]
     width = max(len(label) for label, _ in rows)
     print(f"{'what':<{width}}  seconds")
