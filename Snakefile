@@ -32,12 +32,15 @@ rule all:
 # limit, --max-jobs-per-timespan, default 100/1s) and never cancels it; the timer is not a
 # daemon, so Python waits up to a second for it after the last job. Cancelling the pending
 # timers once the run is over (they only wake a scheduler that has finished) ends the process
-# at once: measured about 1 s off every `snakemake` run.
+# at once: measured about 1 s off every `snakemake` run. Only the scheduler's own timers (its
+# _schedule_reevalutation, sic) are touched, so a host program's are left alone.
 def cancel_pending_timers(log):
     import threading
 
     for thread in threading.enumerate():
-        if isinstance(thread, threading.Timer):
+        function = getattr(thread, "function", None)
+        if isinstance(thread, threading.Timer) and "_schedule_reevalutation" in getattr(
+                function, "__qualname__", ""):
             thread.cancel()
 
 

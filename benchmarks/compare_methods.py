@@ -48,7 +48,18 @@ def run_task(name: str, log: list[str]) -> list[BaselineResult]:
     task = load_task(name, ROOT / "specs")
     out: list[BaselineResult] = []
     say = lambda s: (print(f"  {name}: {s}", file=sys.stderr, flush=True))  # noqa: E731
-    synth = ours.synthesise(name, ROOT / "specs", ROOT / "artifacts")
+    try:
+        synth = ours.synthesise(name, ROOT / "specs", ROOT / "artifacts")
+    except PinsttError as exc:
+        sys.exit(f"{name}: PINSTT's stages failed in process, so its time cannot be measured: "
+                 f"{str(exc).splitlines()[0]}")
+    problems = [text for text, bad in (
+        ("not certified", not synth["certified"]),
+        (f"not the workflow's (rebuild artifacts/{name} with this version)", not synth["same_tube"]))
+        if bad]
+    if problems:
+        sys.exit(f"{name}: the in-process tube is {' and '.join(problems)}: its time would not "
+                 "be the shipped tube's")
     for scen, cfg in OURS_SCENARIOS.items():
         r, _ = ours.simulate(name, cfg, ROOT / "specs", ROOT / "artifacts")
         r.scenario = scen

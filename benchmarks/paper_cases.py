@@ -42,7 +42,12 @@ def row(case: str, in_process: bool) -> str:
     off_text = f"{off:.1f} ({cpu:.1f} CPU)" if stages else "–"
     here = "–"
     if in_process:
-        syn = ours.synthesise(case, ROOT / "specs", ROOT / "artifacts")
+        try:
+            syn = ours.synthesise(case, ROOT / "specs", ROOT / "artifacts")
+        except PinsttError as exc:
+            syn = None
+            here = f"failed: {str(exc).splitlines()[0][:120]}"
+    if in_process and syn is not None:
         same = {True: "same tube", False: "OTHER tube", None: "no workflow tube"}[syn["same_tube"]]
         here = (" + ".join(f"{k} {v:.2f}" for k, v in syn["seconds"].items())
                 + f" = **{syn['total']:.2f}** ({syn['total'] / paper_off:.2f}× paper; "

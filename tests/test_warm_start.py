@@ -65,12 +65,14 @@ def test_waypoint_grid_resolves_every_move() -> None:
     (a hold does not count as a move), whatever the horizon."""
     pts = [Waypoint(0.0, np.zeros(2)), Waypoint(10.0, np.ones(2), hold=5.0),
            Waypoint(15.5, np.zeros(2)), Waypoint(40.0, np.ones(2))]
-    t = waypoint_grid(pts, 40.0)
+    t = waypoint_grid(pts, 40.0, 10_000)
     step = float(np.diff(t).max())
     assert t[0] == 0.0 and t[-1] == 40.0 and np.allclose(np.diff(t), step)
     assert step <= 0.5 / FIT_PER_MOVE + 1e-12          # the 0.5 s move from 15 to 15.5 s
-    slow = waypoint_grid([Waypoint(0.0, np.zeros(2)), Waypoint(100.0, np.ones(2))], 100.0)
+    slow = waypoint_grid([Waypoint(0.0, np.zeros(2)), Waypoint(100.0, np.ones(2))], 100.0, 10_000)
     assert float(np.diff(slow).max()) <= 1.0 / FIT_PER_SECOND + 1e-12
+    blink = [Waypoint(0.0, np.zeros(2)), Waypoint(1e-3, np.ones(2)), Waypoint(60.0, np.zeros(2))]
+    assert len(waypoint_grid(blink, 60.0, 241)) == 241     # capped, not 480 001 points
 
 
 @pytest.mark.parametrize("entry, words", [

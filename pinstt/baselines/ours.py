@@ -52,6 +52,16 @@ def _uses_plan(cfg: Any) -> bool:
                                                                          "multi_agent"))
 
 
+def same_weights(a: Any, b: Any) -> bool:
+    """Whether two NetParams are the same network: every field, every array bit for bit."""
+    arrays = lambda p: ([p.head_w, p.head_b, p.c_offset, p.c_scale]  # noqa: E731
+                        + [x for layer in p.hidden for x in layer])
+    scalars = lambda p: (p.dim, p.t_final, p.activation, p.r_floor, p.r_scale,  # noqa: E731
+                         len(p.hidden))
+    return scalars(a) == scalars(b) and all(
+        x.shape == y.shape and np.array_equal(x, y) for x, y in zip(arrays(a), arrays(b)))
+
+
 def synthesise(case: str, specs: str | Path = "specs",
                artifacts: str | Path = "artifacts") -> dict[str, Any]:
     """The case's offline stages (sample, plan when the workflow uses it, train, verify) run in
@@ -98,13 +108,8 @@ def synthesise(case: str, specs: str | Path = "specs",
     params = net_params(net)
     result = verify_tube(params, spec, cfg)
     seconds["verify"] = clock() - start
-    same = None
     stored_path = Path(artifacts, case, "tube.npz")
-    if stored_path.exists():
-        stored, _ = load_tube(stored_path)
-        mine = [params.head_w, params.head_b] + [a for layer in params.hidden for a in layer]
-        theirs = [stored.head_w, stored.head_b] + [a for layer in stored.hidden for a in layer]
-        same = all(np.array_equal(a, b) for a, b in zip(mine, theirs))
+    same = same_weights(params, load_tube(stored_path)[0]) if stored_path.exists() else None
     return {"seconds": seconds, "total": float(sum(seconds.values())),
             "certified": bool(result.passed), "same_tube": same}
 

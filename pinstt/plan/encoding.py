@@ -12,7 +12,8 @@ any time parametrisation that moves monotonically along each segment within its 
 * and / or: all / at least one of the children's z;
 * ``F[a,b] psi`` on segment i: some segment j with z(psi, j), ``t_{j+1} >= t_{i+1} + a + delta``
   and ``t_j <= t_i + b - delta`` (then every window [t+a, t+b], t in segment i, meets segment j
-  in at least delta seconds);
+  at least delta inside its ends; a still segment j may last no time, so the witness can be one
+  instant, at which the robot is at rest: pinstt's sampled check of the timed plan decides);
 * ``G[a,b] psi`` on segment i: ``t_{i+1} + b <= T``, and every segment j >= i is either in
   z(psi, j), or ends before the windows open (``t_{j+1} <= t_i + a - eps``) or starts after they
   close (``t_j >= t_{i+1} + b + eps``);
@@ -111,7 +112,8 @@ class Encoding:
             self._norm_speed(k)
 
     def _norm_speed(self, k: int) -> None:
-        """Each agent: ``max_j n_j.(q_{k+1} - q_k) <= gamma L (tau_k - kappa)`` (so ||d|| <= ...)."""
+        """Each agent: ``max_j n_j.(q_{k+1} - q_k) <= gamma L (tau_k - kappa moving_k)``, so that
+        its 2-norm speed stays within L (the inscribed polygon's factor gamma)."""
         p, n = self.p, self.p.agent_dim
         found = norm_directions(n) if p.speed is not None else None
         if found is None:
@@ -267,6 +269,11 @@ class Encoding:
         times = np.maximum.accumulate(times)
         times[-1] = self.p.horizon
         points[0] = self.p.x0
+        # a still segment holds its knot exactly (the solver's tolerance would leave ~1e-7 of a
+        # move there, which a segment of no duration would make a jump)
+        for k in range(1, self.K + 1):
+            if values[self.moving[k]] < 0.5:
+                points[k] = points[k - 1]
         return times, points
 
 

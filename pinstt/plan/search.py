@@ -72,7 +72,7 @@ class PlanResult:
 
     @property
     def segments(self) -> int:
-        """Number of moving segments."""
+        """Number of segments after the start point (moving or still)."""
         return len(self.knot_times) - 1
 
 

@@ -58,8 +58,11 @@ def peak_rates(times: np.ndarray, points: np.ndarray, kappa: float) -> tuple[np.
     d = np.abs(np.diff(points, axis=0))
     vel, acc = np.zeros(points.shape[1]), np.zeros(points.shape[1])
     for k, tau in enumerate(np.diff(times)):
-        if tau <= 0 or not np.any(d[k]):
+        if not np.any(d[k]):
             continue
+        if tau <= 0:  # a move in no time: no finite rate (the encoding never gives one)
+            vel, acc = np.full_like(vel, np.inf), np.full_like(acc, np.inf)
+            break
         t_a = min(kappa, tau / 2)
         sigma = 1.0 / (tau - t_a)
         vel = np.maximum(vel, d[k] * sigma)

@@ -223,16 +223,17 @@ def hermite_path(waypoints: list[Waypoint], t: np.ndarray) -> tuple[np.ndarray, 
 FIT_PER_SECOND, FIT_PER_MOVE = 4, 8
 
 
-def waypoint_grid(waypoints: list[Waypoint], horizon: float) -> np.ndarray:
+def waypoint_grid(waypoints: list[Waypoint], horizon: float, most: int) -> np.ndarray:
     """Times at which the fit compares the network with a waypoint path: FIT_PER_SECOND a
     second, and at least FIT_PER_MOVE samples on the shortest move between two waypoints. The
     Hermite path is smooth between waypoints, so this resolves it; the collocation grid (the
     verifier's, often far finer) made the arm's 6000-step fit five times slower, for a tube no
     better (measured: franka train 147 s -> 27 s, still certified; formation's fit then meets
-    every training term after 1500 of its 5000 steps)."""
+    every training term after 1500 of its 5000 steps). At most ``most`` samples (the grid the fit
+    used before: a move of a millisecond must not make every step cost a million points)."""
     moves = [b.t - (a.t + a.hold) for a, b in zip(waypoints, waypoints[1:])]
     shortest = min((m for m in moves if m > 0), default=horizon)
-    n = max(FIT_PER_SECOND * horizon, FIT_PER_MOVE * horizon / shortest)
+    n = min(max(FIT_PER_SECOND * horizon, FIT_PER_MOVE * horizon / shortest), most - 1)
     return np.linspace(0.0, horizon, int(math.ceil(n)) + 1)
 
 
@@ -337,7 +338,8 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
         settings = {"radius": plan_radius(margin, case.tube), "epochs": PLAN_EPOCHS}
     elif isinstance(settings, dict):
         waypoints = parse_waypoints(spec, case, x0)
-        t_np = waypoint_grid(waypoints, spec.horizon)
+        t_np = waypoint_grid(waypoints, spec.horizon,
+                             max(len(coll.t), 4 * int(spec.horizon) + 1))
         target, vel = hermite_path(waypoints, t_np)
     else:
         raise ConfigError(f"{case.path}: key 'training.warm_start' needs waypoints or 'plan' (see "
