@@ -294,3 +294,16 @@ def test_optional_plan_records_none_and_train_starts_cold(tmp_path: Path, monkey
     assert main(["sample", "--case", case, "-o", str(coll)]) == 0
     assert main(["train", "--case", case, "--collocation", str(coll), "-o",
                  str(tmp_path / "t.pt"), "--plan", str(out), "--quiet"]) == 2
+
+
+def test_which_cases_start_from_the_plan() -> None:
+    """The workflow's rule and the in-process benchmark share one reading of the settings."""
+    from pinstt.plan.uses import plan_by_default, plan_stated, uses_plan
+
+    point = {"system": {"model": "double_integrator"}}
+    assert plan_by_default(point) and not plan_stated(point) and uses_plan(point)
+    stated = {"system": {"model": "franka"}, "training": {"warm_start": "plan"}}
+    assert plan_stated(stated) and not plan_by_default(stated) and uses_plan(stated)
+    waypoints = {"system": {"model": "multi_agent"}, "training": {"warm_start": {"waypoints": []}}}
+    assert not uses_plan(waypoints)
+    assert not uses_plan({"system": {"model": "franka"}})

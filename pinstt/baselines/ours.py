@@ -37,21 +37,6 @@ def offline_seconds(case: str, artifacts: str | Path = "artifacts", column: str 
     return float(sum(times.get(s, 0.0) for s in OFFLINE_STAGES))
 
 
-def _plan_stated(cfg: Any) -> bool:
-    """training.warm_start: plan in the case file (no plan is then an error)."""
-    training = cfg.data.get("training") or {}
-    return isinstance(training, dict) and training.get("warm_start") == "plan"
-
-
-def _uses_plan(cfg: Any) -> bool:
-    """Whether the workflow warm-starts the case from the planner (the Snakefile's uses_plan:
-    stated, or no warm start stated on a point-mass model)."""
-    training = cfg.data.get("training") or {}
-    stated = isinstance(training, dict) and training.get("warm_start") is not None
-    return _plan_stated(cfg) or (not stated and cfg.system["model"] in ("double_integrator",
-                                                                         "multi_agent"))
-
-
 def same_weights(a: Any, b: Any) -> bool:
     """Whether two NetParams are the same network: every field, every array bit for bit."""
     arrays = lambda p: ([p.head_w, p.head_b, p.c_offset, p.c_scale]  # noqa: E731
@@ -76,6 +61,7 @@ def synthesise(case: str, specs: str | Path = "specs",
     from pinstt.errors import ConfigError, InfeasibleError, PlanNotFoundError
     from pinstt.plan.search import plan
     from pinstt.plan.store import write_plan
+    from pinstt.plan.uses import plan_stated, uses_plan
     from pinstt.tube.collocation import make_collocation
     from pinstt.tube.params import net_params
     from pinstt.tube.store import load_tube
@@ -90,14 +76,14 @@ def synthesise(case: str, specs: str | Path = "specs",
     seconds["sample"] = clock() - start
     with tempfile.TemporaryDirectory() as folder:
         plan_file = None
-        if _uses_plan(cfg):
+        if uses_plan(cfg.data):
             start = clock()
             try:
                 found = plan(spec, cfg)
                 plan_file = Path(folder, "plan.npz")
                 write_plan(plan_file, found, make_meta("plan", {}, seed=None))
             except (PlanNotFoundError, InfeasibleError, ConfigError):
-                if _plan_stated(cfg):
+                if plan_stated(cfg.data):
                     raise
                 plan_file = None  # the workflow's --optional plan: training starts cold
             seconds["plan"] = clock() - start

@@ -4,6 +4,7 @@ import yaml
 from pathlib import Path
 
 from pinstt.artifacts import FORMAT_VERSIONS
+from pinstt.plan import uses as plan_uses
 
 
 def settings_path(case):
@@ -51,23 +52,17 @@ def spec_file(wildcards):
 def uses_plan(case):
     """Whether the case's training warm-starts from the planner: training.warm_start: plan, or
     (the default) no warm start stated on a point-mass model, when the planner finds a plan."""
-    return plan_stated(case) or plan_by_default(case)
+    return plan_uses.uses_plan(case_settings(case))
 
 
 def plan_stated(case):
     """training.warm_start: plan in the case settings (no plan found is then an error)."""
-    training = case_settings(case).get("training")
-    return isinstance(training, dict) and training.get("warm_start") == "plan"
+    return plan_uses.plan_stated(case_settings(case))
 
 
 def plan_by_default(case):
     """No warm start stated and a point-mass model: plan with --optional (no plan: cold start)."""
-    settings = case_settings(case)
-    training = settings.get("training")
-    system = settings.get("system")
-    stated = isinstance(training, dict) and training.get("warm_start") is not None
-    model = system.get("model") if isinstance(system, dict) else None
-    return not stated and model in ("double_integrator", "multi_agent")
+    return plan_uses.plan_by_default(case_settings(case))
 
 
 def plan_optional(wildcards):
