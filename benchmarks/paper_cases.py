@@ -33,6 +33,19 @@ PAPER = {"omnibot": (51.41, 3.17), "quadrotor": (5.284, 3.41), "franka": (60.0, 
          "formation": (59.5, 3.17)}
 
 
+def in_process_text(case: str, paper_off: float) -> str:
+    """The case's offline stages run here (ours.synthesise): their times, against the paper's,
+    and whether the tube is certified and the workflow's own; or why they failed."""
+    try:
+        syn = ours.synthesise(case, ROOT / "specs", ROOT / "artifacts")
+    except PinsttError as exc:
+        return f"failed: {str(exc).splitlines()[0][:120]}"
+    same = {True: "same tube", False: "OTHER tube", None: "no workflow tube"}[syn["same_tube"]]
+    return (" + ".join(f"{k} {v:.2f}" for k, v in syn["seconds"].items())
+            + f" = **{syn['total']:.2f}** ({syn['total'] / paper_off:.2f}× paper; "
+            + f"{'certified' if syn['certified'] else 'NOT certified'}, {same})")
+
+
 def row(case: str, in_process: bool) -> str:
     """One table row (or the reason there is none)."""
     paper_off, paper_on = PAPER[case]
@@ -40,18 +53,7 @@ def row(case: str, in_process: bool) -> str:
     off = ours.offline_seconds(case, ROOT / "artifacts")
     cpu = ours.offline_seconds(case, ROOT / "artifacts", "cpu_time")
     off_text = f"{off:.1f} ({cpu:.1f} CPU)" if stages else "–"
-    here = "–"
-    if in_process:
-        try:
-            syn = ours.synthesise(case, ROOT / "specs", ROOT / "artifacts")
-        except PinsttError as exc:
-            syn = None
-            here = f"failed: {str(exc).splitlines()[0][:120]}"
-    if in_process and syn is not None:
-        same = {True: "same tube", False: "OTHER tube", None: "no workflow tube"}[syn["same_tube"]]
-        here = (" + ".join(f"{k} {v:.2f}" for k, v in syn["seconds"].items())
-                + f" = **{syn['total']:.2f}** ({syn['total'] / paper_off:.2f}× paper; "
-                + f"{'certified' if syn['certified'] else 'NOT certified'}, {same})")
+    here = in_process_text(case, paper_off) if in_process else "–"
     try:
         r, _ = ours.simulate(case, "nominal", ROOT / "specs", ROOT / "artifacts")
     except PinsttError as exc:

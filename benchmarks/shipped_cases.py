@@ -12,23 +12,19 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from pinstt.baselines.ours import stage_seconds  # noqa: E402
 CASES = ["quadrotor", "stlcg-1", "stlcg-2", "stlfrag-1", "stlfrag-2", "omnibot", "formation",
          "franka", "narrow-passage"]
 HEADER = ("| case | plan s | train s | verify s | STL margin (m) | tracking | proven max "
           "\\|dv_r/dt\\| | scenarios | tube exits | min tube margin (m) | max \\|u\\|/ū | "
           "funnel exits |")
-
-
-def stage_seconds(folder: Path, stage: str) -> float | None:
-    """Wall seconds of a rule's last run (its Snakemake benchmark file), None if absent."""
-    path = folder / "logs" / f"{stage}.benchmark.tsv"
-    if not path.exists():
-        return None
-    return float(path.read_text().splitlines()[-1].split("\t")[0])
 
 
 def _fmt(x: float | None, spec: str = ".2f") -> str:
@@ -79,7 +75,8 @@ def row(folder: Path) -> str:
     sims = ((" / ".join(scen), str(exits), _fmt(min(margins), ".3f"),
              " / ".join(f"{u:.2f}" for u in u_max), str(funnel)) if runs
             else ("(not simulated here)", "", "", "", ""))
-    times = [_fmt(stage_seconds(folder, s)) for s in ("plan", "train", "verify")]
+    seconds = stage_seconds(folder.name, folder.parent)
+    times = [_fmt(seconds.get(s)) for s in ("plan", "train", "verify")]
     return "| " + " | ".join([name, *times, _fmt(stl_margin(cert), "+.3f"), verdict, a_r,
                               *sims]) + " |"
 

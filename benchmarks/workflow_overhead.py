@@ -13,7 +13,6 @@ Run: ``.venv/bin/python benchmarks/workflow_overhead.py [--target T] [--keep]``.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import shutil
 import subprocess
@@ -23,6 +22,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from pinstt.baselines.ours import stage_seconds  # noqa: E402
+
 WORKFLOW_FILES = ("Snakefile", "workflow", "config", "specs")
 #: the chain's stages in order; the first group runs side by side (--cores 2: sample and plan
 #: need nothing from each other), so the critical path takes its longest member
@@ -54,13 +57,6 @@ def timed_snakemake(workdir: Path, target: str) -> tuple[float, str]:
     return wall, run.stdout
 
 
-def stage_seconds(tsv: Path) -> float:
-    """The ``s`` column (job wall time) of a Snakemake benchmark file."""
-    with open(tsv, newline="") as handle:
-        rows = list(csv.DictReader(handle, delimiter="\t"))
-    return float(rows[-1]["s"])
-
-
 def main() -> None:
     """Build the quadrotor chain from nothing, rerun it, print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -75,9 +71,8 @@ def main() -> None:
         noop, output = timed_snakemake(folder, args.target)
         if "Nothing to be done" not in output:
             sys.exit(f"the rerun was not a no-op:\n{output[-3000:]}")
-        logs = folder / case_dir / "logs"
-        stages = {s: stage_seconds(logs / f"{s}.benchmark.tsv") for group in STAGES
-                  for s in group if (logs / f"{s}.benchmark.tsv").exists()}
+        ran = stage_seconds(case_dir.name, folder / case_dir.parent)
+        stages = {s: ran[s] for group in STAGES for s in group if s in ran}
     finally:
         if args.keep:
             print(f"(kept {folder})")
