@@ -95,8 +95,7 @@ class Encoding:
         self.t_lo[-1] = self.t_hi[-1] = T
         self.t = [m.var(lo, max(lo, hi)) for lo, hi in zip(self.t_lo, self.t_hi)]
         self._t_bounds = {v: (lo, max(lo, hi)) for v, lo, hi in zip(self.t, self.t_lo, self.t_hi)}
-        self.moving = [m.binary() for _ in range(K + 1)]
-        m.fix(self.moving[0], 0.0)
+        self.moving = {k: m.binary() for k in range(1, K + 1)}  # segment 0 is the start point
         for k in range(1, K + 1):
             m.row({self.t[k + 1]: 1.0, self.t[k]: -1.0}, lo=0.0)
             mk = self.moving[k]

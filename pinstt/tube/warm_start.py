@@ -327,19 +327,20 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
     start = time.perf_counter()
     settings = setting if setting is not None else case.training["warm_start"]
     x0 = initial_state(spec, case)
+    # the collocation grid, or 4 a second if that is finer: a plan's rest-to-rest moves can be
+    # short; a waypoint path is fitted on its own grid, never a finer one than this
+    finest = max(len(coll.t), 4 * int(spec.horizon) + 1)
     if settings == "plan":
         if plan is None:
             raise ConfigError(f"{case.path}: key 'training.warm_start' is 'plan' but no plan was "
                               "given: run 'pinstt plan' and pass its plan.npz (pinstt train --plan)")
-        # the collocation grid, or finer: a plan's rest-to-rest moves can be short
-        t_np = np.linspace(0.0, spec.horizon, max(len(coll.t), 4 * int(spec.horizon) + 1))
+        t_np = np.linspace(0.0, spec.horizon, finest)
         target, vel, margin = plan_path(plan, t_np)
         waypoints: list[Waypoint] = []
         settings = {"radius": plan_radius(margin, case.tube), "epochs": PLAN_EPOCHS}
     elif isinstance(settings, dict):
         waypoints = parse_waypoints(spec, case, x0)
-        t_np = waypoint_grid(waypoints, spec.horizon,
-                             max(len(coll.t), 4 * int(spec.horizon) + 1))
+        t_np = waypoint_grid(waypoints, spec.horizon, finest)
         target, vel = hermite_path(waypoints, t_np)
     else:
         raise ConfigError(f"{case.path}: key 'training.warm_start' needs waypoints or 'plan' (see "
