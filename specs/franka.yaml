@@ -30,7 +30,12 @@ training:
   # ball 3 cm inside it, and rest between clusters at M = (0.44, -0.02, 0.47), which touches
   # no ball.
   warm_start:
-    epochs: 6000
+    # 1000 steps: a longer fit follows the path's velocity corners ever closer and its centre
+    # gains acceleration spikes (6000 steps: peak |c''| 1.69 m/s^2 against 0.71 at 1000) that
+    # the arm's velocity funnel then has to follow (measured, benchmarks/paper_cases.py and the
+    # case's simulations: max |e_v|/gamma_v 0.97 / 0.96 / 1.07 at 6000 steps, 0.50 / 0.66 /
+    # 0.50 at 1000, nominal / payload / disturbance), and training finishes from either
+    epochs: 1000
     learning_rate: 0.01
     timescale: 0.3
     radius: 0.021

@@ -74,8 +74,10 @@ QUICK_EPOCHS, QUICK_LEARNING_RATE = 50, 0.01
 #: ridge of that least-squares solve, relative to the features' scale (keeps the head small, and
 #: with it the tube's second derivative, which the tracking proof bounds)
 QUICK_RIDGE = 1e-5
-#: steps between the fit's checks of whether it already is a tube (train's ``done``)
-DONE_EVERY = 250
+#: steps between the fit's checks of whether it already is a tube (train's ``done``); a check
+#: costs one evaluation of the exact objective, a few steps' worth (formation's fit is a tube
+#: after 900 steps, found at 1000 instead of 1500 with checks every 250)
+DONE_EVERY = 100
 
 
 @dataclass
@@ -227,7 +229,7 @@ def waypoint_grid(waypoints: list[Waypoint], horizon: float, most: int) -> np.nd
     """Times at which the fit compares the network with a waypoint path: FIT_PER_SECOND a
     second, and at least FIT_PER_MOVE samples on the shortest move between two waypoints. The
     Hermite path is smooth between waypoints, so this resolves it; the collocation grid (the
-    verifier's, often far finer) made the arm's 6000-step fit five times slower, for a tube no
+    verifier's, often far finer) made the arm's fit five times slower, for a tube no
     better (measured: franka train 147 s -> 27 s, still certified; formation's fit then meets
     every training term after 1500 of its 5000 steps). At most ``most`` samples (the grid the fit
     used before: a move of a millisecond must not make every step cost a million points)."""
