@@ -132,5 +132,27 @@ def main(argv: Sequence[str] | None = None) -> int:
             pass
 
 
+def console() -> None:
+    """The installed `pinstt` script: :func:`main`, then the process ends.
+
+    A stage that loaded torch (train) ends with ``os._exit`` once its output is flushed: its
+    artifacts are written and closed by then (atomically, inside the command), and torch's own
+    interpreter teardown took 0.35-0.56 s here, a fifth of the quadrotor's training, on the
+    workflow's critical path. Every other stage exits normally; tests call :func:`main`."""
+    code = main()
+    if "torch" in sys.modules:
+        import logging
+        import os
+
+        logging.shutdown()
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # closed (a BrokenPipe) or gone
+                pass
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

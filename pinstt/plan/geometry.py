@@ -57,15 +57,12 @@ def sphere_directions() -> tuple[np.ndarray, float]:
     """
     dirs = np.array([d for d in itertools.product((-1, 0, 1), repeat=3) if any(d)], dtype=float)
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    best = 1.0
-    for i, j, k in itertools.combinations(range(len(dirs)), 3):
-        # u with n_i.u = n_j.u = n_k.u: u is orthogonal to n_i - n_j and n_i - n_k
-        u = np.cross(dirs[i] - dirs[j], dirs[i] - dirs[k])
-        norm = np.linalg.norm(u)
-        if norm < 1e-12:
-            continue
-        for s in (u / norm, -u / norm):
-            best = min(best, float(np.max(dirs @ s)))
+    i, j, k = np.array(list(itertools.combinations(range(len(dirs)), 3))).T
+    # u with n_i.u = n_j.u = n_k.u: u is orthogonal to n_i - n_j and n_i - n_k
+    u = np.cross(dirs[i] - dirs[j], dirs[i] - dirs[k])
+    norm = np.linalg.norm(u, axis=1)
+    u = u[norm >= 1e-12] / norm[norm >= 1e-12, None]
+    best = min(1.0, float(np.min(np.max(np.concatenate([u, -u]) @ dirs.T, axis=1))))
     return dirs, best - 1e-9
 
 

@@ -1,0 +1,47 @@
+"""The installed `pinstt` script (pinstt.cli.console): a stage that loaded torch ends with
+os._exit, so its printed output and exit code must still come out whole."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+def _script() -> str:
+    """The console script installed beside this Python (the one Snakemake's rules run)."""
+    return str(Path(sys.executable).parent / "pinstt")
+
+
+@pytest.mark.parametrize("command", ["train", "verify"])
+def test_exit_code_and_message_survive_the_fast_exit(tmp_path, command):
+    """A bad --case is reported on stderr with exit 2 by the torch stage (train, which ends by
+    os._exit) exactly as by a torch-free one (verify, which exits normally)."""
+    missing = tmp_path / "nowhere.yaml"
+    args = {"train": ["--collocation", str(tmp_path / "c.npz")],
+            "verify": ["--tube", str(tmp_path / "t.npz")]}
+    proc = subprocess.run([_script(), command, "--case", str(missing), *args[command],
+                           "-o", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert f"pinstt {command}:" in proc.stderr and "nowhere.yaml" in proc.stderr
+
+
+def test_a_torch_stage_flushes_what_it_printed(tmp_path):
+    """Output still in the buffers when the command returns (no newline, a pipe) reaches the
+    pipe (Snakemake's `| tee log`), and the command's exit code is the process's."""
+    code = ("import sys, torch\n"
+            "import pinstt.cli as cli\n"
+            "def fake_main():\n"
+            "    print('out', end='')\n"
+            "    print('err', end='', file=sys.stderr)\n"
+            "    return 3\n"
+            "cli.main = fake_main\n"
+            "cli.console()\n"
+            "print('not reached')\n")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # buffered, as usual
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120, env=env)
+    assert (proc.returncode, proc.stdout, proc.stderr) == (3, "out", "err")
