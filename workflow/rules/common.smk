@@ -1,5 +1,8 @@
 # Helpers shared by the rules: the case list, scenario names, format versions.
 
+import copy
+import functools
+
 import yaml
 from pathlib import Path
 
@@ -31,7 +34,22 @@ def case_settings(case):
     if case.startswith("sweep/") and not path.exists():
         path = Path("specs") / f"{sweep_variant(case.split('/', 1)[1]).base}.yaml"
     try:
-        data = yaml.safe_load(path.read_text())
+        stat = path.stat()
+    except OSError:
+        return {}
+    return copy.deepcopy(_read_settings(str(path), stat.st_mtime_ns, stat.st_size))
+
+
+# libyaml's loader where PyYAML has it (the pure-Python one took a tenth of a second of every
+# `snakemake` start: the DAG reads each case's settings a few times)
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+@functools.lru_cache(maxsize=256)
+def _read_settings(path, mtime_ns, size):
+    """A settings file's mapping, read once per version of the file ({} if unreadable)."""
+    try:
+        data = yaml.load(Path(path).read_text(), Loader=_YAML_LOADER)
     except (OSError, yaml.YAMLError):
         return {}
     return data if isinstance(data, dict) else {}
