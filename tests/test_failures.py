@@ -261,7 +261,11 @@ class PipeReader:
 def test_signal_mid_training_leaves_no_artifact(tmp_path: Path, sig: signal.Signals, code: int,
                                                 word: str) -> None:
     shutil.copy(ROOT / "specs" / "quadrotor.stl", tmp_path)
-    shutil.copy(ROOT / "specs" / "quadrotor.yaml", tmp_path)
+    # a learning rate so small that training is still running when the signal comes (at its
+    # default the cold quadrotor trains in about a second, and the signal could come too late)
+    (tmp_path / "quadrotor.yaml").write_text(
+        (ROOT / "specs" / "quadrotor.yaml").read_text()
+        + "training:\n  learning_rate: 1.0e-7\n  patience: 5000\n")
     out = tmp_path / "artifacts"
     assert main(["sample", "--case", str(tmp_path / "quadrotor.yaml"),
                  "-o", str(out / "collocation.npz")]) == 0
