@@ -273,7 +273,11 @@ def test_signal_mid_training_leaves_no_artifact(tmp_path: Path, sig: signal.Sign
     proc = subprocess.Popen(
         [sys.executable, "-m", "pinstt.cli", "train", "--case", str(tmp_path / "quadrotor.yaml"),
          "--collocation", str(out / "collocation.npz"), "-o", str(out / "tube.npz")],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        # a shell without job control starts background jobs with SIGINT ignored, and the child
+        # would inherit that (Python then installs no handler): give it the default, as in a
+        # terminal
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     stderr = PipeReader(proc.stderr)
     try:
         assert stderr.wait_for("epoch", timeout=60), f"training never started: {stderr.text()}"

@@ -217,3 +217,23 @@ def test_design_refuses_limits_no_tube_can_meet(case_copy, capsys) -> None:
     assert main(["design", "--case", str(bad)]) == 4
     out = capsys.readouterr()
     assert "cannot absorb the disturbance" in out.err and "Traceback" not in out.err
+
+
+def test_the_proof_is_coarse_first_and_fine_only_when_a_check_fails() -> None:
+    """Cells of several control steps bound every step in them, so a coarse pass that proves
+    everything is a proof; a failure there is decided on the finest cells instead."""
+    from pinstt.control.tracking import COARSE_CELLS, MAX_CELLS, _cell_count
+
+    net = _net(seed=0, t_final=100.0)
+    p = net_params(net)
+    c, r, dc, dr = evaluate(net, np.array([0.0]))
+    args = (c[0], dc[0], c[0], float(r[0]), dc[0], float(dr[0]), 1.0, 1.0)
+    steps = int(round(100.0 / 0.01))
+    assert COARSE_CELLS < steps <= MAX_CELLS  # the two passes differ on this horizon
+    checks, summary = tracking_checks(p, _setup("feedforward"), net.t_final, *args)
+    assert all(ch.passed for ch in checks), [(ch.name, ch.margin) for ch in checks]
+    assert summary["cells"] == _cell_count(100.0, 0.01, COARSE_CELLS) < steps
+    failing, summary = tracking_checks(p, _setup("feedforward", p_v=3.0, taubar=1.0),
+                                       net.t_final, *args)
+    assert not all(ch.passed for ch in failing)
+    assert summary["cells"] == steps  # redone on one cell per control step

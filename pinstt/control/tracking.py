@@ -34,6 +34,12 @@ from pinstt.tube.bounds import NetParams
 LAWS = ("feedforward", "paper")
 #: most time cells the proof evaluates (each cell is a whole number of control steps)
 MAX_CELLS = 40_000
+#: cells of the first, coarse pass (:func:`tracking_checks`). A bound over a cell holds on each
+#: of its control steps, so a coarse pass that proves every check is a proof; only when one
+#: fails is the proof redone on MAX_CELLS cells. Measured on omnibot (365 s at dt = 0.01 s,
+#: 36,500 steps): verify 5.0 s -> 1.75 s on 7,300 cells, every margin within 2 % (feas1
+#: +0.0381 -> +0.0374, sampled_data +0.00806 -> +0.00801)
+COARSE_CELLS = 8_000
 
 
 @dataclass(frozen=True)
@@ -160,8 +166,27 @@ def _nan_min(a: np.ndarray) -> float:
 def tracking_checks(params: NetParams, setup: TrackingSetup, horizon: float, x0: np.ndarray,
                     v0: np.ndarray, c0: np.ndarray, r0: float, dc0: np.ndarray, dr0: float,
                     l_c: float, l_r: float) -> tuple[list[CheckResult], dict[str, Any]]:
-    """The tracking checks and a summary (proven abar_r per axis, law, zeta)."""
-    b = cell_bounds(params, setup, horizon)
+    """The tracking checks and a summary (proven abar_r per axis, law, zeta): first on at most
+    COARSE_CELLS cells; if a check fails there, again on MAX_CELLS (the finer bounds decide)."""
+    args = (params, setup, horizon, x0, v0, c0, r0, dc0, dr0, l_c, l_r)
+    checks, summary = _checks_on_cells(*args, max_cells=COARSE_CELLS)
+    if all(ch.passed for ch in checks) or summary["cells"] >= _cell_count(horizon, setup.dt,
+                                                                           MAX_CELLS):
+        return checks, summary
+    return _checks_on_cells(*args, max_cells=MAX_CELLS)
+
+
+def _cell_count(horizon: float, dt: float, max_cells: int) -> int:
+    """How many cells :func:`_cells` makes."""
+    return int(_cells(horizon, dt, max_cells)[0].size)
+
+
+def _checks_on_cells(params: NetParams, setup: TrackingSetup, horizon: float, x0: np.ndarray,
+                     v0: np.ndarray, c0: np.ndarray, r0: float, dc0: np.ndarray, dr0: float,
+                     l_c: float, l_r: float, *, max_cells: int
+                     ) -> tuple[list[CheckResult], dict[str, Any]]:
+    """The tracking checks on at most ``max_cells`` cells of whole control steps."""
+    b = cell_bounds(params, setup, horizon, max_cells)
     part = "tracking"
     z0 = _agent_norm(((x0 - c0) / r0)[None, :], setup)[0]
     zeta = max(float(np.max(z0)), 1.0 / setup.kappa) if setup.law == "feedforward" else 1.0
