@@ -27,7 +27,9 @@ FORMAT_VERSIONS: dict[str, int] = {
     "collocation": 1,
     "plan": 1,
     "tube": 2,  # 1 was a torch file (tube.pt); 2 is tube.npz, read without torch
-    "certificate": 1,
+    # 2: the tracking proof runs on coarse cells first (its margins and cells differ from 1's,
+    # so export's re-derivation would refuse a version-1 certificate as made by another pinstt)
+    "certificate": 2,
     "onnx": 1,
     "simulation": 1,
     "log": 1,

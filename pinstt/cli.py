@@ -138,7 +138,7 @@ def console() -> None:
     A stage that loaded torch (train) ends with ``os._exit`` once its output is flushed: its
     artifacts are written and closed by then (atomically, inside the command), and torch's own
     interpreter teardown took 0.35-0.56 s here, a fifth of the quadrotor's training, on the
-    workflow's critical path. Every other stage exits normally; tests call :func:`main`."""
+    workflow's critical path. Every other stage exits normally; most tests call :func:`main`."""
     code = main()
     if "torch" in sys.modules:
         import logging
@@ -148,8 +148,12 @@ def console() -> None:
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
-            except (OSError, ValueError):  # closed (a BrokenPipe) or gone
+            except BrokenPipeError:  # the reader left (`| head`): as main reports it
                 pass
+            except ValueError:  # closed already
+                pass
+            except OSError:  # the last output could not be written (a full disk)
+                code = code or 120  # what Python's own exit reports then
         os._exit(code)
     sys.exit(code)
 

@@ -13,7 +13,18 @@ import pytest
 
 def _script() -> str:
     """The console script installed beside this Python (the one Snakemake's rules run)."""
-    return str(Path(sys.executable).parent / "pinstt")
+    script = Path(sys.executable).parent / "pinstt"
+    if not script.exists():
+        pytest.skip(f"no pinstt script beside {sys.executable} (pip install -e . makes it)")
+    return str(script)
+
+
+def test_the_installed_script_is_console() -> None:
+    """The `pinstt` entry point is :func:`pinstt.cli.console` (the fast exit), not main."""
+    from importlib.metadata import entry_points
+
+    found = [e.value for e in entry_points(group="console_scripts") if e.name == "pinstt"]
+    assert found == ["pinstt.cli:console"]
 
 
 @pytest.mark.parametrize("command", ["train", "verify"])
@@ -45,3 +56,20 @@ def test_a_torch_stage_flushes_what_it_printed(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=120, env=env)
     assert (proc.returncode, proc.stdout, proc.stderr) == (3, "out", "err")
+
+
+def test_a_failed_last_write_is_not_a_success(tmp_path):
+    """If the output cannot be flushed at the end (a full disk), the process does not exit 0:
+    120, as Python's own exit reports it."""
+    code = ("import sys, torch\n"
+            "import pinstt.cli as cli\n"
+            "def fake_main():\n"
+            "    print('out', end='')\n"
+            "    return 0\n"
+            "cli.main = fake_main\n"
+            "cli.console()\n")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run([sys.executable, "-c", code], stdout=full, stderr=subprocess.PIPE,
+                              text=True, timeout=120, env=env)
+    assert proc.returncode == 120, proc.stderr

@@ -270,14 +270,16 @@ def test_signal_mid_training_leaves_no_artifact(tmp_path: Path, sig: signal.Sign
     assert main(["sample", "--case", str(tmp_path / "quadrotor.yaml"),
                  "-o", str(out / "collocation.npz")]) == 0
     before = sorted(p.name for p in out.iterdir())
+    # a shell without job control starts background jobs with SIGINT ignored, and the child
+    # would inherit that (Python then installs no handler): it gets Python's own, as in a
+    # terminal, before pinstt.cli runs as `python -m pinstt.cli` would run it
+    start_cli = ("import runpy, signal, sys; signal.signal(signal.SIGINT, "
+                 "signal.default_int_handler); sys.argv[0] = 'pinstt'; "
+                 "runpy.run_module('pinstt.cli', run_name='__main__', alter_sys=True)")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pinstt.cli", "train", "--case", str(tmp_path / "quadrotor.yaml"),
+        [sys.executable, "-c", start_cli, "train", "--case", str(tmp_path / "quadrotor.yaml"),
          "--collocation", str(out / "collocation.npz"), "-o", str(out / "tube.npz")],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-        # a shell without job control starts background jobs with SIGINT ignored, and the child
-        # would inherit that (Python then installs no handler): give it the default, as in a
-        # terminal
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     stderr = PipeReader(proc.stderr)
     try:
         assert stderr.wait_for("epoch", timeout=60), f"training never started: {stderr.text()}"

@@ -237,3 +237,24 @@ def test_the_proof_is_coarse_first_and_fine_only_when_a_check_fails() -> None:
                                        net.t_final, *args)
     assert not all(ch.passed for ch in failing)
     assert summary["cells"] == steps  # redone on one cell per control step
+
+
+@pytest.mark.parametrize("law,mu_v", [("feedforward", 0.0), ("feedforward", 0.3),
+                                      ("paper", 0.0)])
+def test_coarse_cells_never_prove_more_than_fine_ones(law: str, mu_v: float) -> None:
+    """The premise of the coarse pass: a cell of two control steps contains both, so every
+    margin it proves is at most the margin of the one-step cells."""
+    from dataclasses import replace
+
+    from pinstt.control.tracking import _checks_on_cells
+
+    net = _net(seed=1, t_final=100.0)
+    p = net_params(net)
+    c, r, dc, dr = evaluate(net, np.array([0.0]))
+    args = (p, replace(_setup(law), mu_v=np.full(2, mu_v), p_v=np.full(2, 0.4)), net.t_final,
+            c[0], dc[0], c[0], float(r[0]), dc[0], float(dr[0]), 1.0, 1.0)
+    coarse, cs = _checks_on_cells(*args, max_cells=5_000)
+    fine, fs = _checks_on_cells(*args, max_cells=10_000)
+    assert (cs["cells"], fs["cells"]) == (5_000, 10_000)
+    for a, b in zip(coarse, fine):
+        assert a.name == b.name and a.margin <= b.margin + 1e-12 * max(1.0, abs(b.margin)), a.name

@@ -40,6 +40,8 @@ MAX_CELLS = 40_000
 #: 36,500 steps): verify 5.0 s -> 1.75 s on 7,300 cells, every margin within 2 % (feas1
 #: +0.0381 -> +0.0374, sampled_data +0.00806 -> +0.00801)
 COARSE_CELLS = 8_000
+#: checks that read no cell bound (the finer pass cannot change them)
+CELL_FREE_CHECKS = frozenset({"stage1_invariance"})
 
 
 @dataclass(frozen=True)
@@ -170,10 +172,14 @@ def tracking_checks(params: NetParams, setup: TrackingSetup, horizon: float, x0:
     COARSE_CELLS cells; if a check fails there, again on MAX_CELLS (the finer bounds decide)."""
     args = (params, setup, horizon, x0, v0, c0, r0, dc0, dr0, l_c, l_r)
     checks, summary = _checks_on_cells(*args, max_cells=COARSE_CELLS)
-    if all(ch.passed for ch in checks) or summary["cells"] >= _cell_count(horizon, setup.dt,
-                                                                           MAX_CELLS):
-        return checks, summary
-    return _checks_on_cells(*args, max_cells=MAX_CELLS)
+    if summary["cells"] >= _cell_count(horizon, setup.dt, MAX_CELLS):
+        return checks, summary  # already the finest cells
+    # a failure the cells cannot change (stage1_invariance) is not worth the finer pass; a
+    # declared abar_r is judged against the finest proven bound, like every check
+    short = [ch for ch in checks if not ch.passed and ch.name not in CELL_FREE_CHECKS]
+    if short or summary.get("a_r_bar_declared_holds") is False:
+        return _checks_on_cells(*args, max_cells=MAX_CELLS)
+    return checks, summary
 
 
 def _cell_count(horizon: float, dt: float, max_cells: int) -> int:

@@ -37,7 +37,8 @@ def case_settings(case):
         stat = path.stat()
     except OSError:
         return {}
-    return copy.deepcopy(_read_settings(str(path), stat.st_mtime_ns, stat.st_size))
+    return copy.deepcopy(_read_settings(str(path), stat.st_ino, stat.st_mtime_ns,
+                                        stat.st_ctime_ns, stat.st_size))
 
 
 # libyaml's loader where PyYAML has it (the pure-Python one took a tenth of a second of every
@@ -46,7 +47,7 @@ _YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 @functools.lru_cache(maxsize=256)
-def _read_settings(path, mtime_ns, size):
+def _read_settings(path, inode, mtime_ns, ctime_ns, size):
     """A settings file's mapping, read once per version of the file ({} if unreadable)."""
     try:
         data = yaml.load(Path(path).read_text(), Loader=_YAML_LOADER)
