@@ -40,36 +40,32 @@ def test_exit_code_and_message_survive_the_fast_exit(tmp_path, command):
     assert f"pinstt {command}:" in proc.stderr and "nowhere.yaml" in proc.stderr
 
 
-def test_a_torch_stage_flushes_what_it_printed(tmp_path):
-    """Output still in the buffers when the command returns (no newline, a pipe) reaches the
-    pipe (Snakemake's `| tee log`), and the command's exit code is the process's."""
+def _fake_console(body: str, **run: object) -> subprocess.CompletedProcess:
+    """Run :func:`pinstt.cli.console` with torch loaded and ``main`` replaced by a function of
+    ``body`` (indented lines), its output buffered as usual (PYTHONUNBUFFERED dropped)."""
     code = ("import sys, torch\n"
             "import pinstt.cli as cli\n"
-            "def fake_main():\n"
-            "    print('out', end='')\n"
-            "    print('err', end='', file=sys.stderr)\n"
-            "    return 3\n"
+            f"def fake_main():\n{body}"
             "cli.main = fake_main\n"
             "cli.console()\n"
             "print('not reached')\n")
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # buffered, as usual
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=120, env=env)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    return subprocess.run([sys.executable, "-c", code], text=True, timeout=120, env=env, **run)
+
+
+def test_a_torch_stage_flushes_what_it_printed(tmp_path):
+    """Output still in the buffers when the command returns (no newline, a pipe) reaches the
+    pipe (Snakemake's `| tee log`), and the command's exit code is the process's."""
+    proc = _fake_console("    print('out', end='')\n"
+                         "    print('err', end='', file=sys.stderr)\n"
+                         "    return 3\n", capture_output=True)
     assert (proc.returncode, proc.stdout, proc.stderr) == (3, "out", "err")
 
 
 def test_a_failed_last_write_is_not_a_success(tmp_path):
     """If the output cannot be flushed at the end (a full disk), the process does not exit 0:
     120, as Python's own exit reports it."""
-    code = ("import sys, torch\n"
-            "import pinstt.cli as cli\n"
-            "def fake_main():\n"
-            "    print('out', end='')\n"
-            "    return 0\n"
-            "cli.main = fake_main\n"
-            "cli.console()\n")
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
     with open("/dev/full", "w") as full:
-        proc = subprocess.run([sys.executable, "-c", code], stdout=full, stderr=subprocess.PIPE,
-                              text=True, timeout=120, env=env)
+        proc = _fake_console("    print('out', end='')\n"
+                             "    return 0\n", stdout=full, stderr=subprocess.PIPE)
     assert proc.returncode == 120, proc.stderr

@@ -82,6 +82,12 @@ def _setup(law: str, *, p_v: float = 0.25, dt: float = 0.01, w_bar: float = 0.2,
                          agents=1, block=n)
 
 
+def _at_start(net: TubeNet, dv: float = 0.0) -> tuple:
+    """tracking_checks' start arguments: the robot at c(0) moving at c'(0) + dv, L_c = L_r = 1."""
+    c, r, dc, dr = evaluate(net, np.array([0.0]))
+    return (c[0], dc[0] + dv, c[0], float(r[0]), dc[0], float(dr[0]), 1.0, 1.0)
+
+
 def _closed_loop_rates(net: TubeNet, setup: TrackingSetup, rollouts: int = 200,
                        seed: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Finite-difference |dv_r/dt| per step (T-1, R, n), and z and e_v/gamma along the way."""
@@ -121,9 +127,7 @@ def test_proven_reference_rate_dominates_closed_loop_finite_differences(seed: in
     net = _net(seed=seed)
     setup = _setup("feedforward")
     p = net_params(net)
-    c, r, dc, dr = evaluate(net, np.array([0.0]))
-    checks, summary = tracking_checks(p, setup, net.t_final, c[0], dc[0], c[0], float(r[0]),
-                                      dc[0], float(dr[0]), 1.0, 1.0)
+    checks, summary = tracking_checks(p, setup, net.t_final, *_at_start(net))
     assert all(ch.passed for ch in checks), [(ch.name, ch.margin) for ch in checks]
     b = cell_bounds(p, setup, net.t_final)
     bound = reference_rate_bound(b, setup, summary["zeta"])["a_r"]  # (cells, n)
@@ -149,8 +153,7 @@ def test_paper_law_bound_dominates_its_closed_loop() -> None:
 def test_wide_funnel_or_coarse_step_is_not_proven() -> None:
     net = _net(seed=0)
     p = net_params(net)
-    c, r, dc, dr = evaluate(net, np.array([0.0]))
-    args = (c[0], dc[0], c[0], float(r[0]), dc[0], float(dr[0]), 1.0, 1.0)
+    args = _at_start(net)
     wide = {ch.name: ch for ch in tracking_checks(p, _setup("feedforward", p_v=3.0, taubar=1.0),
                                                   net.t_final, *args)[0]}
     assert not wide["feas2"].passed and wide["feas2"].margin < 0
@@ -162,9 +165,8 @@ def test_wide_funnel_or_coarse_step_is_not_proven() -> None:
 
 def test_initial_velocity_outside_the_funnel_is_not_proven() -> None:
     net = _net(seed=0)
-    c, r, dc, dr = evaluate(net, np.array([0.0]))
-    checks, _ = tracking_checks(net_params(net), _setup("feedforward"), net.t_final, c[0],
-                                dc[0] + 0.4, c[0], float(r[0]), dc[0], float(dr[0]), 1.0, 1.0)
+    checks, _ = tracking_checks(net_params(net), _setup("feedforward"), net.t_final,
+                                *_at_start(net, dv=0.4))
     first = {ch.name: ch for ch in checks}["initial_velocity"]
     assert not first.passed and first.margin < 0
 
@@ -226,8 +228,7 @@ def test_the_proof_is_coarse_first_and_fine_only_when_a_check_fails() -> None:
 
     net = _net(seed=0, t_final=100.0)
     p = net_params(net)
-    c, r, dc, dr = evaluate(net, np.array([0.0]))
-    args = (c[0], dc[0], c[0], float(r[0]), dc[0], float(dr[0]), 1.0, 1.0)
+    args = _at_start(net)
     steps = int(round(100.0 / 0.01))
     assert COARSE_CELLS < steps <= MAX_CELLS  # the two passes differ on this horizon
     checks, summary = tracking_checks(p, _setup("feedforward"), net.t_final, *args)
@@ -250,9 +251,8 @@ def test_coarse_cells_never_prove_more_than_fine_ones(law: str, mu_v: float) -> 
 
     net = _net(seed=1, t_final=100.0)
     p = net_params(net)
-    c, r, dc, dr = evaluate(net, np.array([0.0]))
     args = (p, replace(_setup(law), mu_v=np.full(2, mu_v), p_v=np.full(2, 0.4)), net.t_final,
-            c[0], dc[0], c[0], float(r[0]), dc[0], float(dr[0]), 1.0, 1.0)
+            *_at_start(net))
     coarse, cs = _checks_on_cells(*args, max_cells=5_000)
     fine, fs = _checks_on_cells(*args, max_cells=10_000)
     assert (cs["cells"], fs["cells"]) == (5_000, 10_000)
