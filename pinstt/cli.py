@@ -148,9 +148,7 @@ def console() -> None:
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
-            except BrokenPipeError:  # the reader left (`| head`): as main reports it
-                pass
-            except ValueError:  # closed already
+            except (BrokenPipeError, ValueError):  # the reader left (`| head`), or closed
                 pass
             except OSError:  # the last output could not be written (a full disk)
                 code = code or 120  # what Python's own exit reports then

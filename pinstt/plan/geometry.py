@@ -61,7 +61,8 @@ def sphere_directions() -> tuple[np.ndarray, float]:
     # u with n_i.u = n_j.u = n_k.u: u is orthogonal to n_i - n_j and n_i - n_k
     u = np.cross(dirs[i] - dirs[j], dirs[i] - dirs[k])
     norm = np.linalg.norm(u, axis=1)
-    u = u[norm >= 1e-12] / norm[norm >= 1e-12, None]
+    some = norm >= 1e-12  # three directions on one great circle give no point
+    u = u[some] / norm[some, None]
     best = min(1.0, float(np.min(np.max(np.concatenate([u, -u]) @ dirs.T, axis=1))))
     return dirs, best - 1e-9
 
