@@ -14,6 +14,7 @@ from typing import Any
 import yaml
 
 from pinstt.errors import ConfigError
+from pinstt.inputs import TEXT_LIMIT, read_input, strip_bom
 
 #: largest magnitude any number in a settings file may have (a larger one is a typo or an attack)
 MAX_MAGNITUDE = 1e12
@@ -59,30 +60,82 @@ def _decode(path: Path, data: bytes) -> str:
                           f"0x{data[exc.start]:02x}); a settings file is YAML text") from None
 
 
+#: most nodes a settings document may expand to, aliases counted at every use (a task needs
+#: a few hundred; an alias bomb of a few hundred bytes expands to billions)
+MAX_NODES = 100_000
+
+
+def expanded_size(root: yaml.Node, limit: int = MAX_NODES) -> int:
+    """Nodes of the document under ``root`` with every alias expanded, counted without
+    expanding anything (each node once, memoised); stops past ``limit``. ValueError on a
+    node that contains itself (a recursive alias)."""
+    sizes: dict[int, int] = {}
+    on_path: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        if key in sizes:
+            continue
+        children: list[yaml.Node] = []
+        if isinstance(node, yaml.SequenceNode):
+            children = list(node.value)
+        elif isinstance(node, yaml.MappingNode):
+            children = [n for pair in node.value for n in pair]
+        if done:
+            on_path.discard(key)
+            sizes[key] = min(limit + 1, 1 + sum(sizes[id(c)] for c in children))
+            continue
+        if key in on_path:
+            raise ValueError("an alias refers to a node that contains it (a recursive document)")
+        on_path.add(key)
+        stack.append((node, True))
+        for child in children:
+            if id(child) in on_path:
+                raise ValueError("an alias refers to a node that contains it (a recursive "
+                                 "document)")
+            if id(child) not in sizes:
+                stack.append((child, False))
+    return sizes[id(root)]
+
+
+def parse_yaml(text: str, where: str) -> Any:
+    """The YAML document ``text`` (from ``where``: a file or an argument), duplicate keys,
+    recursive aliases and alias expansion beyond ``MAX_NODES`` refused; every failure is a
+    ConfigError naming ``where``."""
+    loader = _UniqueKeyLoader(strip_bom(text))
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        size = expanded_size(node)
+        if size > MAX_NODES:
+            raise ConfigError(f"{where}: expands to more than {MAX_NODES} values (anchors and "
+                              "aliases '*name' counted at every use); a settings file needs a "
+                              "few hundred")
+        return loader.construct_document(node)
+    except ConfigError:
+        raise
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f"{where}:{mark.line + 1}:{mark.column + 1}" if mark else where
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(f"{at}: not valid YAML ({problem})") from None
+    except RecursionError:
+        raise ConfigError(f"{where}: not valid YAML (nested too deeply)") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits, a recursive alias
+        raise ConfigError(f"{where}: not valid YAML ({str(exc).splitlines()[0][:200]})") from None
+    finally:
+        loader.dispose()
+
+
 def read_yaml(path: Path) -> Any:
     """The parsed YAML document of ``path``; every failure is a ConfigError naming the file."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such case settings file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: is a folder, expected a case settings file (.yaml)") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the case settings file ({exc.strerror})") from None
+    data = read_input(path, "case settings file", limit=TEXT_LIMIT, error=ConfigError)
     text = _decode(path, data)
     if "\0" in text:
         raise ConfigError(f"{path}: contains NUL bytes; a settings file is YAML text")
-    try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(f"{where}: not valid YAML ({problem})") from None
-    except RecursionError:
-        raise ConfigError(f"{path}: not valid YAML (nested too deeply)") from None
-    except ValueError as exc:  # e.g. an integer of more than 4300 digits
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+    return parse_yaml(text, str(path))
 
 
 def _walk(value: Any, key: str) -> Iterator[tuple[str, Any]]:

@@ -60,8 +60,13 @@ def caret_context(text: str, line: int | None, column: int | None) -> str | None
 #: deepest nesting of a formula (operators and parentheses); the checks and the semantics
 #: walk formulas recursively, and no task needs more than a few levels
 MAX_NESTING = 100
+#: longest horizon in seconds (the collocation grid and the verifier's cells scale with it;
+#: longer ones overflow the derived defaults)
+MAX_HORIZON = 1e7
 #: parse-tree levels around a formula (statement, spec, predicate, comparison nodes)
 _TREE_SLACK = 10
+#: parse-tree nodes of arithmetic (a long flat sum is deep only because each '+' nests once)
+_ARITHMETIC = frozenset({"add", "sub", "mul", "div", "neg"})
 
 
 def decode_source(data: bytes, filename: str) -> str:
@@ -78,16 +83,11 @@ def decode_source(data: bytes, filename: str) -> str:
 
 
 def parse_file(path: str | Path) -> ir.Spec:
-    """Read and parse a `.stl` file."""
-    try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise SpecError("no such spec file", file=str(path)) from None
-    except IsADirectoryError:
-        raise SpecError("is a folder, expected a .stl spec file", file=str(path)) from None
-    except OSError as exc:
-        raise SpecError(f"cannot read spec file ({exc.strerror})", file=str(path)) from None
-    return parse(decode_source(data, str(path)), filename=str(path))
+    """Read and parse a `.stl` file (a regular file of at most ``TEXT_LIMIT`` bytes)."""
+    from pinstt.inputs import TEXT_LIMIT, read_input, strip_bom
+
+    data = read_input(path, "spec file", limit=TEXT_LIMIT, error=SpecError)
+    return parse(strip_bom(decode_source(data, str(path))), filename=str(path))
 
 
 def parse(text: str, filename: str = "<spec>") -> ir.Spec:
@@ -111,9 +111,14 @@ def _check_nesting(tree: Tree, text: str, filename: str) -> None:
         if depth > MAX_NESTING + _TREE_SLACK:
             line = getattr(node.meta, "line", None)
             column = getattr(node.meta, "column", None)
-            raise SpecError(f"formula nested more than {MAX_NESTING} levels deep (operators and "
-                            "parentheses); simplify it (e.g. '!!f' is 'f')", file=filename,
-                            line=line, column=column,
+            if node.data in _ARITHMETIC:  # a + b + c ... chains one level per term
+                message = (f"arithmetic expression too long: more than {MAX_NESTING} terms or "
+                           "levels (each +, -, * and / of a chain counts one); a task needs a "
+                           "few, so compute the number outside and write it out")
+            else:
+                message = (f"formula nested more than {MAX_NESTING} levels deep (operators and "
+                           "parentheses); simplify it (e.g. '!!f' is 'f')")
+            raise SpecError(message, file=filename, line=line, column=column,
                             context=caret_context(text, line, column))
         stack.extend((child, depth + 1) for child in reversed(node.children)
                      if isinstance(child, Tree))
@@ -182,6 +187,11 @@ def _hint(exc: UnexpectedInput, token: str | None, expected: set[str]) -> str:
     return ""
 
 
+def _clip(token: str) -> str:
+    """A token for a message: at most 40 characters of the offending line."""
+    return token if len(token) <= 40 else token[:37] + "..."
+
+
 def _syntax_error(exc: UnexpectedInput, text: str, filename: str) -> SpecError:
     line, column = getattr(exc, "line", None), getattr(exc, "column", None)
     expected_set = _acceptable(exc)
@@ -196,9 +206,9 @@ def _syntax_error(exc: UnexpectedInput, text: str, filename: str) -> SpecError:
         if expected_set == {"NAME"} and str(tok) in RESERVED:
             hint = (f" (it is the {_OPERATOR_WORDS[str(tok)]} operator; e.g. 'Green' instead of 'G')"
                     if str(tok) in _OPERATOR_WORDS else "")
-            msg = f"'{tok}' is a reserved word and cannot be used as a name here{hint}"
+            msg = f"'{_clip(str(tok))}' is a reserved word and cannot be used as a name here{hint}"
         else:
-            msg = (f"unexpected '{tok}'; expected {_describe_expected(expected_set)}"
+            msg = (f"unexpected '{_clip(str(tok))}'; expected {_describe_expected(expected_set)}"
                    + _hint(exc, str(tok), expected_set))
     elif isinstance(exc, UnexpectedCharacters):
         ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else "?"
@@ -315,6 +325,10 @@ class _Builder:
         value = self.number(node.children[0])
         if not value > 0:
             raise self.error(node.children[0], f"horizon must be positive, got {_fmt(value)}")
+        if not value <= MAX_HORIZON:
+            raise self.error(node.children[0], f"horizon {_fmt(value)} s is longer than "
+                             f"{MAX_HORIZON:g} s (about {MAX_HORIZON / 86400:.0f} days), which "
+                             "no tube could be trained or verified over; split the task")
         self.horizon, self.horizon_at = value, node
 
     def stmt_const_decl(self, node: Tree) -> None:
