@@ -42,15 +42,11 @@ def sha256_bytes(data: bytes) -> str:
 
 
 def sha256_file(path: str | os.PathLike[str]) -> str:
-    """Hex sha256 of a file's bytes (streamed)."""
-    digest = hashlib.sha256()
-    try:
-        with open(path, "rb") as handle:
-            for block in iter(lambda: handle.read(1 << 20), b""):
-                digest.update(block)
-    except OSError as exc:
-        raise ArtifactError(f"{path}: cannot read input ({exc.strerror})") from None
-    return digest.hexdigest()
+    """Hex sha256 of a file's bytes: of those a stage already read, if it read them
+    (:func:`pinstt.inputs.digest`)."""
+    from pinstt.inputs import digest
+
+    return digest(path, "input")
 
 
 def make_meta(kind: str, inputs: Mapping[str, str | os.PathLike[str]], *, seed: int | None = None,

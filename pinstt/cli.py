@@ -92,8 +92,12 @@ def _install_signal_handlers() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `pinstt` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] not in COMMANDS:
-        build_parser().parse_args(argv or ["--help"])
+    if not argv:  # no command: the usage on stderr, as for any other missing argument
+        build_parser().print_usage(sys.stderr)
+        print("pinstt: error: a command is required (pinstt --help lists them)", file=sys.stderr)
+        return 2
+    if argv[0] not in COMMANDS:
+        build_parser().parse_args(argv)
         return 2
     # Line-buffer stdout even into a pipe (`pinstt ... 2>&1 | tee log` in the workflow), so
     # results and error messages reach the log in the order they were printed.
@@ -104,7 +108,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         parser, module = _command_parser(argv[0])
         args = parser.parse_args(argv[1:])
-        return int(module.run(args) or 0)
+        from pinstt.inputs import reading
+
+        with reading():  # every input hashed as read: provenance is of the bytes consumed
+            return int(module.run(args) or 0)
     except PinsttError as exc:
         print(f"pinstt {argv[0]}: {exc}", file=sys.stderr)
         return exc.exit_code

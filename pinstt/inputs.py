@@ -11,12 +11,14 @@ nothing). Messages name the file and never quote its contents.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import io
 import math
 import os
 import stat
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +41,52 @@ LOG_LIMIT = 2048 * MiB
 MEMBER_LIMIT = 1024 * MiB
 #: most members of one NPZ archive
 MAX_MEMBERS = 10_000
+
+#: sha256 of every file read in the current :func:`reading` scope, by the path as given
+_digests: dict[str, str] | None = None
+
+
+@contextlib.contextmanager
+def reading() -> Iterator[None]:
+    """A scope (one stage run, one model load) in which every file is hashed as it is read:
+    :func:`digest` then returns the hash of the bytes the stage consumed, never of a second
+    read, and a file read twice with different contents is refused. Scopes nest (the outer
+    one holds)."""
+    global _digests
+    if _digests is not None:
+        yield
+        return
+    _digests = {}
+    try:
+        yield
+    finally:
+        _digests = None
+
+
+def _key(path: str | os.PathLike[str]) -> str:
+    return os.path.abspath(os.fspath(path))
+
+
+def _record(path: Path, data: bytes, error: type[PinsttError], what: str) -> None:
+    """Remember the hash of ``data`` read from ``path`` (in a :func:`reading` scope); refuse
+    a file whose contents changed since an earlier read in the same scope."""
+    if _digests is None:
+        return
+    value = hashlib.sha256(data).hexdigest()
+    known = _digests.setdefault(_key(path), value)
+    if known != value:
+        raise _raise(error, path, f"the {what} changed while pinstt was reading it (another "
+                                  "process is writing it?); run again once it is written")
+
+
+def digest(path: str | os.PathLike[str], what: str = "input",
+           error: type[PinsttError] = ArtifactError) -> str:
+    """Hex sha256 of the file ``path``: of the bytes already read in this :func:`reading`
+    scope when there were any, else of a fresh read (capped, regular files only)."""
+    if _digests is not None and _key(path) in _digests:
+        return _digests[_key(path)]
+    return hashlib.sha256(read_input(path, what, limit=LOG_LIMIT, error=error)).hexdigest()
+
 
 def _size(value: float) -> str:
     """A byte count for a message (``12.0 MiB``)."""
@@ -99,11 +147,13 @@ def read_input(path: str | os.PathLike[str], what: str, *, limit: int = ARTIFACT
             if total > limit:
                 raise _raise(error, path, f"the {what} is more than the {_size(limit)} pinstt "
                                           "reads")
-        return b"".join(chunks)
+        data = b"".join(chunks)
     except OSError as exc:
         raise _raise(error, path, f"cannot read the {what} ({exc.strerror})") from None
     finally:
         os.close(fd)
+    _record(path, data, error, what)
+    return data
 
 
 def read_text(path: str | os.PathLike[str], what: str, *, limit: int = TEXT_LIMIT,

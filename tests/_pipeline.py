@@ -28,7 +28,7 @@ def built_case(root: Path, case: str, *, simulate: bool = False) -> Iterator[Pat
                   "-o", f"{a}/tube.npz", "--log", f"{a}/logs/train.mcap", "--quiet"],
                  ["verify", "--case", settings, "--tube", f"{a}/tube.npz",
                   "-o", f"{a}/certificate.json", "--log", f"{a}/logs/verify.mcap"],
-                 ["export", "--tube", f"{a}/tube.npz", "--certificate",
+                 ["export", "--case", settings, "--tube", f"{a}/tube.npz", "--certificate",
                   f"{a}/certificate.json", "-o", f"{a}/verified.onnx"]]
         if simulate:
             steps.append(["simulate", "--case", settings, "--tube", f"{a}/verified.onnx",

@@ -66,7 +66,7 @@ def test_sha256_of_bytes_and_file(tmp_path: Path) -> None:
 
 
 def test_sha256_of_missing_file_names_it(tmp_path: Path) -> None:
-    with pytest.raises(ArtifactError, match=r"nope\.stl: cannot read input"):
+    with pytest.raises(ArtifactError, match=r"nope\.stl: no such input"):
         sha256_file(tmp_path / "nope.stl")
 
 

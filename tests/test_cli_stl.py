@@ -189,7 +189,7 @@ def test_robustness_missing_files(spec: Path, tmp_path: Path, capsys: pytest.Cap
     assert rc == 2 and f"{tmp_path / 'none.stl'}: error: no such spec file" in err
     bad = write_csv(tmp_path / "bad.npz", "not a zip")
     rc, _, err = run(capsys, "robustness", str(spec), str(bad))
-    assert rc == 2 and f"{bad}: cannot read NPZ" in err
+    assert rc == 2 and f"{bad}: not a trajectory file (not an NPZ archive" in err
 
 
 def test_robustness_bad_spec(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -106,7 +106,7 @@ def test_verify_refuses_a_non_tube(name: str, tmp_path: Path,
 def test_export_refuses_damaged_inputs(tube: str, tmp_path: Path,
                                        capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
-    code = main(["export", "--tube", str(ART / tube), "--certificate",
+    code = main(["export", "--case", str(CASE), "--tube", str(ART / tube), "--certificate",
                  str(ART / "random-bytes.json"), "-o", str(out / "verified.onnx")])
     _, err = capsys.readouterr()
     assert code == 2 and "Traceback" not in err and "weights_only" not in err

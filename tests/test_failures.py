@@ -126,7 +126,7 @@ def test_verify_refuses_tube_of_unknown_version(built: Path,
 def test_export_refuses_tube_of_unknown_version(built: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
     tube = future(built, "tube.npz")
-    code, _, err = run_cli(["export", "--tube", str(tube), "--certificate",
+    code, _, err = run_cli(["export", "--case", f"specs/{CASE}.yaml", "--tube", str(tube), "--certificate",
                             f"artifacts/{CASE}/certificate.json", "-o", "out/v.onnx"], capsys)
     assert_refused(code, err, "export", tube, "tube")
     assert not Path("out").exists()
@@ -135,7 +135,7 @@ def test_export_refuses_tube_of_unknown_version(built: Path,
 def test_export_refuses_certificate_of_unknown_version(built: Path,
                                                        capsys: pytest.CaptureFixture[str]) -> None:
     cert = future(built, "certificate.json")
-    code, _, err = run_cli(["export", "--tube", f"artifacts/{CASE}/tube.npz", "--certificate",
+    code, _, err = run_cli(["export", "--case", f"specs/{CASE}.yaml", "--tube", f"artifacts/{CASE}/tube.npz", "--certificate",
                             str(cert), "-o", "out/v.onnx"], capsys)
     assert_refused(code, err, "export", cert, "certificate")
     assert not Path("out").exists()

@@ -18,7 +18,7 @@ def _verified(yml: Path, out: Path) -> Path:
                  "-o", str(out / "tube.npz"), "--quiet"]) == 0
     assert main(["verify", "--case", str(yml), "--tube", str(out / "tube.npz"),
                  "-o", str(out / "cert.json")]) == 0
-    assert main(["export", "--tube", str(out / "tube.npz"), "--certificate", str(out / "cert.json"),
+    assert main(["export", "--case", str(yml), "--tube", str(out / "tube.npz"), "--certificate", str(out / "cert.json"),
                  "-o", str(out / "verified.onnx")]) == 0
     return out / "verified.onnx"
 

@@ -59,7 +59,7 @@ def test_verify_imports_neither_torch_nor_onnx(built: Path) -> None:
 
 def test_export_does_not_import_torch(built: Path) -> None:
     a = f"artifacts/{CASE}"
-    got = loaded(built, ["export", "--tube", f"{a}/tube.npz", "--certificate",
+    got = loaded(built, ["export", "--case", f"specs/{CASE}.yaml", "--tube", f"{a}/tube.npz", "--certificate",
                          f"{a}/certificate.json", "-o", "out/verified.onnx"])
     assert "torch" not in got and "onnx" in got, got  # it does build the ONNX graph
 

@@ -147,15 +147,15 @@ def test_cli_certificate_export_and_refusals(case_copy, tmp_path, capsys) -> Non
     assert data["passed"] and data["paper_condition"]["theorem"] == "th:constr"
     assert (tmp_path / "certificate.mcap").exists()
     onnx_path = tmp_path / "verified.onnx"
-    assert main(["export", "--tube", str(tmp_path / "tube.npz"), "--certificate", str(cert),
+    assert main(["export", "--case", str(yml), "--tube", str(tmp_path / "tube.npz"), "--certificate", str(cert),
                  "-o", str(onnx_path)]) == 0
     from pinstt.tube.model import TubeModel
 
-    model = TubeModel(onnx_path)
+    model = TubeModel(onnx_path, case=yml)
     assert model.signal_names == ("x", "y")
     # mismatched: a certificate for another tube
     _pipeline(yml, tmp_path / "other", seed=5)
-    code = main(["export", "--tube", str(tmp_path / "other" / "tube.npz"), "--certificate",
+    code = main(["export", "--case", str(yml), "--tube", str(tmp_path / "other" / "tube.npz"), "--certificate",
                  str(cert), "-o", str(tmp_path / "x.onnx")])
     assert code == 2 and not (tmp_path / "x.onnx").exists()
     assert "certifies a different tube" in capsys.readouterr().err
@@ -164,7 +164,7 @@ def test_cli_certificate_export_and_refusals(case_copy, tmp_path, capsys) -> Non
     data["checks"][0]["passed"] = False
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(data))
-    code = main(["export", "--tube", str(tmp_path / "tube.npz"), "--certificate", str(bad),
+    code = main(["export", "--case", str(yml), "--tube", str(tmp_path / "tube.npz"), "--certificate", str(bad),
                  "-o", str(tmp_path / "y.onnx")])
     assert code == 4 and not (tmp_path / "y.onnx").exists()
     assert "refusing to export" in capsys.readouterr().err

@@ -26,9 +26,9 @@ from pinstt.tube.store import load_tube
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tube", required=True, type=Path, help="tube.npz")
     parser.add_argument("--certificate", required=True, type=Path, help="certificate.json")
-    parser.add_argument("--case", type=Path, metavar="YAML",
-                        help="case settings to re-verify against (default: the one the "
-                             "certificate records)")
+    parser.add_argument("--case", required=True, type=Path, metavar="YAML",
+                        help="case settings to re-verify against (required: the path the "
+                             "certificate records is never opened unless you name it)")
     parser.add_argument("-o", "--output", required=True, type=Path, help="verified.onnx")
     parser.add_argument("--log", type=Path, help="MCAP log of this run (default: beside the output)")
 
@@ -44,16 +44,6 @@ def tracking_metadata(cert: dict) -> str:
     return f"NOT proven ({tr.get('reason') or short or 'no tracking part'})"
 
 
-def _case_path(args: argparse.Namespace, cert: dict) -> Path:
-    """The settings file: --case, else the path the certificate records."""
-    if args.case is not None:
-        return args.case
-    entry = cert["meta"]["inputs"].get("case")
-    if entry is None:
-        raise ArtifactError(f"{args.certificate}: records no case settings; pass --case")
-    return Path(entry["path"])
-
-
 def run(args: argparse.Namespace) -> int:
     check_outputs(args.output, args.log)
     cert = load_certificate(args.certificate)
@@ -67,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     if cert.get("tube_sha256") != tube_hash:
         raise ArtifactError(f"{args.certificate}: certifies a different tube than {args.tube} "
                             "(sha256 mismatch); rerun 'pinstt verify' on this tube")
-    case, spec = load_case_and_spec(_case_path(args, cert))
+    case, spec = load_case_and_spec(args.case)
     inputs = case_inputs(case)
     check_certificate_inputs(cert, args.certificate, tube_meta, args.tube, inputs)
 

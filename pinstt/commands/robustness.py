@@ -9,15 +9,17 @@ component order. The time step must be uniform.
 from __future__ import annotations
 
 import argparse
+import array
 import csv
+import io
 import json
 import math
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from pinstt.errors import TrajectoryError
+from pinstt.inputs import TRAJECTORY_LIMIT, read_npz, read_text
 from pinstt.stl import ir
 from pinstt.stl.parser import parse_file
 from pinstt.stl.semantics import robustness
@@ -27,6 +29,8 @@ HELP = "robustness of a sampled trajectory (CSV or NPZ) against a spec"
 #: relative tolerance on the spacing of the time stamps
 TIME_TOL = 1e-6
 _TIME_NAMES = ("t", "time")
+#: most samples a trajectory may have (the verifier's grid holds at most as many points)
+MAX_SAMPLES = 2_000_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,83 +47,95 @@ def _fail(path: Path, message: str) -> TrajectoryError:
 
 
 def load_csv(path: Path, layout: ir.SignalLayout) -> tuple[np.ndarray, np.ndarray]:
-    """Read ``t`` (N,) and ``x`` (N, dim) from a CSV with a named header."""
+    """Read ``t`` (N,) and ``x`` (N, dim) from a CSV with a named header (streamed into
+    arrays row by row; at most ``MAX_SAMPLES`` rows)."""
+    text = read_text(path, "trajectory file", limit=TRAJECTORY_LIMIT, error=TrajectoryError)
+    lines = csv.reader(io.StringIO(text, newline=""))
+    header_line, header = 0, None
+    values = array.array("d")
+    cols: list[int] = []
+    rows = 0
     try:
-        with path.open(newline="") as fh:
-            rows = [(i, row) for i, row in enumerate(csv.reader(fh), start=1)
-                    if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
-    except FileNotFoundError:
-        raise _fail(path, "no such trajectory file") from None
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        for line, row in enumerate(lines, start=1):
+            if not row or not any(c.strip() for c in row) or row[0].lstrip().startswith("#"):
+                continue
+            if header is None:
+                header_line, header = line, [h.strip() for h in row]
+                cols = _columns(path, header, header_line, layout)
+                continue
+            if len(row) != len(header):
+                raise _fail(path, f"line {line}: {len(row)} values but the header has "
+                                  f"{len(header)}")
+            rows += 1
+            if rows > MAX_SAMPLES:
+                raise _fail(path, f"more than {MAX_SAMPLES} samples; resample it coarser (the "
+                                  "robustness of a longer trajectory is evaluated in parts)")
+            for c in cols:
+                try:
+                    values.append(float(row[c]))
+                except ValueError:
+                    raise _fail(path, f"line {line}, column '{header[c]}': not a number: "
+                                      f"'{_clip(row[c].strip())}'") from None
+    except csv.Error as exc:
         raise _fail(path, f"cannot read CSV ({exc})") from None
-    if not rows:
+    if header is None:
         raise _fail(path, "empty CSV; expected a header 't, " + ", ".join(layout.names()) + "'")
-    header_line, header = rows[0]
-    header = [h.strip() for h in header]
+    data = np.frombuffer(values, dtype=np.float64).reshape(rows, len(cols))
+    return data[:, 0].copy(), data[:, 1:].copy()
+
+
+def _clip(text: str) -> str:
+    """A cell for a message: at most 40 characters."""
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _columns(path: Path, header: list[str], line: int, layout: ir.SignalLayout) -> list[int]:
+    """The CSV columns of t and of each signal component, from the header; refused with the
+    line when a name is missing or repeated."""
     if header[0].lower() not in _TIME_NAMES:
-        raise _fail(path, f"line {header_line}: the first column must be 't' or 'time', "
-                          f"got '{header[0]}'")
+        raise _fail(path, f"line {line}: the first column must be 't' or 'time', "
+                          f"got '{_clip(header[0])}'")
     seen: set[str] = set()
     for name in header:
         if name in seen:
-            raise _fail(path, f"line {header_line}: duplicate column '{name}'")
+            raise _fail(path, f"line {line}: duplicate column '{_clip(name)}'")
         seen.add(name)
     missing = [n for n in layout.names() if n not in header]
     if missing:
+        shown = ", ".join(_clip(h) for h in header[:20]) + (", ..." if len(header) > 20 else "")
         raise _fail(path, f"missing column{'s' if len(missing) > 1 else ''} "
                           f"{', '.join(repr(m) for m in missing)} for the spec's signal "
-                          f"({', '.join(layout.names())}); the header has {', '.join(header)}")
-    cols = [0] + [header.index(n) for n in layout.names()]
-    data = np.empty((len(rows) - 1, len(cols)))
-    for r, (line, row) in enumerate(rows[1:]):
-        if len(row) != len(header):
-            raise _fail(path, f"line {line}: {len(row)} values but the header has {len(header)}")
-        for j, c in enumerate(cols):
-            try:
-                data[r, j] = float(row[c])
-            except ValueError:
-                raise _fail(path, f"line {line}, column '{header[c]}': not a number: "
-                                  f"'{row[c].strip()}'") from None
-    return data[:, 0], data[:, 1:]
-
-
-def _is_npy(path: Path) -> bool:
-    """Whether ``path`` starts with the magic bytes of a single ``.npy`` array."""
-    with path.open("rb") as handle:
-        return handle.read(6) == b"\x93NUMPY"
+                          f"({', '.join(layout.names())}); the header has {shown}")
+    return [0] + [header.index(n) for n in layout.names()]
 
 
 def load_npz(path: Path, layout: ir.SignalLayout) -> tuple[np.ndarray, np.ndarray]:
     """Read ``t`` (N,) and ``x`` (N, dim) from an NPZ archive."""
-    if not path.exists():
-        raise _fail(path, "no such trajectory file")
-    if path.is_dir() or not zipfile.is_zipfile(path):
-        kind = "an empty file" if path.is_file() and path.stat().st_size == 0 else \
-            "a single .npy array" if _is_npy(path) else "not an NPZ (zip) archive"
-        raise _fail(path, f"cannot read NPZ: {kind}; expected an archive with arrays t (N,) and "
-                          "x (N, dim), e.g. numpy.savez(path, t=t, x=x)")
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in npz.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise _fail(path, f"cannot read NPZ ({first})") from None
+    hint = ("; expected an archive with arrays t (N,) and x (N, dim), e.g. "
+            "numpy.savez(path, t=t, x=x)")
+    _, arrays = read_npz(path, "trajectory file", limit=TRAJECTORY_LIMIT, error=TrajectoryError,
+                         hint=hint)
     for key in ("t", "x"):
         if key not in arrays:
-            raise _fail(path, f"NPZ has no array '{key}' (it has: {', '.join(arrays) or 'nothing'}); "
+            names = ", ".join(_clip(k) for k in list(arrays)[:20]) or "nothing"
+            raise _fail(path, f"NPZ has no array '{key}' (it has: {names}); "
                               "expected t (N,) and x (N, dim)")
     t, x = arrays["t"], arrays["x"]
+    for key, values in (("t", t), ("x", x)):
+        if values.dtype.kind not in "biuf":
+            raise _fail(path, f"array {key} holds {values.dtype} values; expected real numbers"
+                              + (" (a complex value has no robustness)"
+                                 if values.dtype.kind == "c" else ""))
     if t.ndim != 1:
         raise _fail(path, f"array t must have shape (N,), got {t.shape}")
+    if t.shape[0] > MAX_SAMPLES:
+        raise _fail(path, f"{t.shape[0]} samples, more than {MAX_SAMPLES}; resample it coarser")
     if x.ndim == 1 and layout.dim == 1:
         x = x[:, None]
     if x.ndim != 2 or x.shape != (t.shape[0], layout.dim):
         raise _fail(path, f"array x must have shape (N, dim) = ({t.shape[0]}, {layout.dim}) for the "
                           f"spec's signal ({', '.join(layout.names())}), got {x.shape}")
-    try:
-        return t.astype(np.float64), x.astype(np.float64)
-    except (TypeError, ValueError) as exc:
-        raise _fail(path, f"arrays t and x must be numeric ({exc})") from None
+    return t.astype(np.float64), x.astype(np.float64)
 
 
 def load_trajectory(path: Path, layout: ir.SignalLayout) -> tuple[np.ndarray, float, np.ndarray]:
@@ -137,6 +153,9 @@ def load_trajectory(path: Path, layout: ir.SignalLayout) -> tuple[np.ndarray, fl
         raise _fail(path, f"{t.shape[0]} sample(s); at least two are needed to know the time step")
     steps = np.diff(t)
     dt = float(t[-1] - t[0]) / (t.shape[0] - 1)
+    if not math.isfinite(dt):
+        raise _fail(path, f"time step {dt:g} s is not finite (times from {t[0]:g} to "
+                          f"{t[-1]:g} s)")
     if not dt > 0 or np.any(steps <= 0):
         k = int(np.argmax(steps <= 0))
         raise _fail(path, f"time does not increase: t[{k}] = {t[k]:g}, t[{k + 1}] = {t[k + 1]:g}")

@@ -19,6 +19,7 @@ import numpy as np
 from pinstt.artifacts import check_meta
 from pinstt.config import CaseConfig
 from pinstt.errors import ArtifactError
+from pinstt.inputs import read_input, strip_bom
 from pinstt.stl import ir
 from pinstt.tube.bounds import NetParams, net_params
 from pinstt.tube.checks import _finite
@@ -80,22 +81,14 @@ def build_certificate(result: Verification, spec: ir.Spec, case: CaseConfig, met
 
 def load_certificate(path: Path) -> dict[str, Any]:
     """Read a certificate file; any unreadable, non-JSON or non-certificate file is refused."""
+    data = read_input(path, "certificate", limit=MAX_BYTES,
+                      missing="; run 'pinstt verify' first")
     try:
-        if path.stat().st_size > MAX_BYTES:
-            raise ArtifactError(f"{path}: {path.stat().st_size} bytes is too large for a "
-                                "certificate; pass the certificate.json written by 'pinstt verify'")
-        text = path.read_bytes().decode("utf-8")
-        data = json.loads(text)
-    except FileNotFoundError:
-        raise ArtifactError(f"{path}: no such certificate; run 'pinstt verify' first") from None
-    except IsADirectoryError:
-        raise ArtifactError(f"{path}: is a directory, expected certificate.json") from None
-    except OSError as exc:
-        raise ArtifactError(f"{path}: cannot read the certificate ({exc.strerror})") from None
+        data = json.loads(strip_bom(data.decode("utf-8")))
     except UnicodeDecodeError:
         raise ArtifactError(f"{path}: not a certificate (binary data, not UTF-8 JSON); pass the "
                             "certificate.json written by 'pinstt verify'") from None
-    except (json.JSONDecodeError, RecursionError) as exc:
+    except (json.JSONDecodeError, RecursionError, ValueError) as exc:
         where = f":{exc.lineno}" if isinstance(exc, json.JSONDecodeError) else ""
         raise ArtifactError(f"{path}{where}: not a certificate (not valid JSON); pass the "
                             "certificate.json written by 'pinstt verify'") from None

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ import numpy as np
 
 from pinstt.artifacts import atomic_path, check_meta
 from pinstt.errors import ArtifactError, ConfigError
+from pinstt.inputs import number_of, read_npz, text_of
 from pinstt.stl import ir
 
 GRID_TOL = 1e-9
@@ -101,22 +101,21 @@ def write_collocation(path: str | Path, coll: Collocation, meta: dict[str, Any])
 def read_collocation(path: str | Path) -> tuple[Collocation, dict[str, Any]]:
     """Load ``collocation.npz`` and check its format version; any damage is an ArtifactError."""
     path = Path(path)
-    if not path.exists():
-        raise ArtifactError(f"{path}: no such collocation file; run 'pinstt sample' first")
-    if path.is_dir() or not zipfile.is_zipfile(path):
-        raise ArtifactError(f"{path}: not a pinstt collocation file (empty, truncated or not an "
-                            "NPZ archive); rerun 'pinstt sample'")
+    hint = "; rerun 'pinstt sample'"
+    _, data = read_npz(path, "pinstt collocation file", missing="; run 'pinstt sample' first",
+                       hint=hint)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = check_meta(json.loads(str(data["meta"])), "collocation", path)
-            spacing, eps, eps_time = (float(v) for v in data["scalars"])
-            coll = Collocation(data["t"], spacing, data["theta"], data["lam"], eps, eps_time)
+        meta = check_meta(json.loads(text_of(data, "meta")), "collocation", path)
+        scalars = data["scalars"]
+        if scalars.shape != (3,):
+            raise ValueError(f"scalars has shape {scalars.shape}, expected (3,)")
+        spacing, eps, eps_time = (number_of(v) for v in scalars)
+        coll = Collocation(data["t"], spacing, data["theta"], data["lam"], eps, eps_time)
     except ArtifactError:
         raise
-    except (KeyError, ValueError, TypeError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ArtifactError(f"{path}: not a pinstt collocation file ({first}); rerun "
-                            "'pinstt sample'") from None
+    except (KeyError, ValueError, TypeError, RecursionError) as exc:
+        first = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
+        raise ArtifactError(f"{path}: not a pinstt collocation file ({first}){hint}") from None
     _check_collocation(coll, path)
     return coll, meta
 

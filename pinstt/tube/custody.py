@@ -105,11 +105,9 @@ class Custody:
     tracking_proven: bool = False
 
 
-def check_onnx(path: Path, metadata: dict[str, str], case_path: Path | None) -> Custody:
-    """Refuse an ONNX tube unless it is certified for the case: re-derived, not read.
-
-    ``case_path`` (the settings file) defaults to the one recorded at export.
-    """
+def check_onnx(path: Path, data: bytes, metadata: dict[str, str], case_path: Path) -> Custody:
+    """Refuse the ONNX tube ``data`` (read from ``path``) unless it is certified for the case
+    settings ``case_path``: re-derived, not read. The caller runs these same bytes."""
     import onnx
 
     from pinstt.tube.certificate import weights_sha256
@@ -124,14 +122,6 @@ def check_onnx(path: Path, metadata: dict[str, str], case_path: Path | None) -> 
     if metadata["certified"] != "true":
         raise CertificateError(f"{path}: its metadata says certified={metadata['certified']!r}; "
                                f"{hint}")
-    if case_path is None:
-        recorded = metadata.get("case_path")
-        if not recorded:
-            raise CertificateError(f"{path}: names no case settings; {hint}")
-        case_path = Path(recorded)
-    if not case_path.is_file():
-        raise ArtifactError(f"{path}: the case settings {case_path} it was certified for are not "
-                            f"there; {hint}")
     case, spec = load_case_and_spec(case_path)
     for key, file in (("spec_sha256", case.spec_path), ("case_sha256", case.path)):
         if metadata[key] != sha256_file(file):
@@ -143,7 +133,7 @@ def check_onnx(path: Path, metadata: dict[str, str], case_path: Path | None) -> 
         raise CertificateError(f"{path}: the embedded weights do not match weights_sha256 in its "
                                "metadata; the file was edited")
     try:
-        model = onnx.load(str(path), load_external_data=False)
+        model = onnx.load_model_from_string(data)
     except Exception as exc:  # protobuf raises DecodeError and others
         raise ArtifactError(f"{path}: not a readable ONNX model ({type(exc).__name__})") from None
     from pinstt.tube.sanity import check_network

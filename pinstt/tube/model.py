@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from pinstt.artifacts import check_meta
-from pinstt.errors import ArtifactError
+from pinstt.errors import ArtifactError, CertificateError
 
 OUTPUT_NAMES = ("c", "r", "dc", "dr")
 #: Metadata key that holds the JSON provenance record (``make_meta("onnx", ...)``), if any.
@@ -30,9 +30,11 @@ class TubeModel:
     path : the ``.onnx`` file (input ``t`` (N,), outputs ``c`` (N, dim), ``r`` (N,),
         ``dc`` (N, dim), ``dr`` (N,)).
     threads : onnxruntime intra-op threads (1 keeps single-call latency low and predictable).
-    case : the case settings (``specs/<case>.yaml``) the tube must be certified for; default:
-        the settings file recorded at export. The tube is refused unless its certification is
-        re-derived for them (:func:`pinstt.tube.custody.check_onnx`; docs/custody.md).
+    case : the case settings (``specs/<case>.yaml``) the tube must be certified for (required
+        unless ``uncertified``: a path recorded in the model is never opened). The tube is
+        refused unless its certification is re-derived for them
+        (:func:`pinstt.tube.custody.check_onnx`; docs/custody.md). The file is read once: the
+        session runs the very bytes the check accepted.
     uncertified : skip that check (``certified`` is then False; label what you make with it).
 
     Attributes
@@ -47,18 +49,30 @@ class TubeModel:
 
     def __init__(self, path: str | os.PathLike[str], *, threads: int = 1,
                  case: str | os.PathLike[str] | None = None, uncertified: bool = False) -> None:
+        from pinstt.inputs import reading
+
+        with reading():  # the case and spec hashed as read, once
+            self._load(Path(path), threads, case, uncertified)
+
+    def _load(self, path: Path, threads: int, case: str | os.PathLike[str] | None,
+              uncertified: bool) -> None:
+        """Read the file once; build the session and run the custody check on those bytes."""
         import onnxruntime as ort
 
-        self.path = Path(path)
-        if not self.path.is_file():
-            raise ArtifactError(f"{self.path}: no such tube model")
+        from pinstt.inputs import ARTIFACT_LIMIT, read_input
+
+        self.path = path
+        if case is None and not uncertified:  # never open a path the model's metadata names
+            raise CertificateError(f"{self.path}: give the case settings it must be certified "
+                                   "for (case=... / --case), or load it uncertified")
+        data = read_input(self.path, "tube model", limit=ARTIFACT_LIMIT,
+                          missing="; export one with 'pinstt export'")
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = int(threads)
         opts.inter_op_num_threads = 1
         opts.log_severity_level = 3
         try:
-            self._session = ort.InferenceSession(os.fspath(self.path), opts,
-                                                 providers=["CPUExecutionProvider"])
+            self._session = ort.InferenceSession(data, opts, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises several private exception types
             reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ArtifactError(f"{self.path}: not a loadable ONNX model ({reason[:200]})") from None
@@ -93,7 +107,7 @@ class TubeModel:
         if not uncertified:
             from pinstt.tube.custody import check_onnx
 
-            custody = check_onnx(self.path, self.metadata, None if case is None else Path(case))
+            custody = check_onnx(self.path, data, self.metadata, Path(case))
             self.certified, self.float32_bound = True, custody.float32_bound
             self.tracking_proven = custody.tracking_proven
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from pinstt.artifacts import atomic_path, check_meta
 from pinstt.errors import ArtifactError
+from pinstt.inputs import load_npz, read_input, text_of
 from pinstt.tube.params import NetParams, architecture, net_params, params_from_state, state_arrays
 
 if TYPE_CHECKING:
@@ -39,27 +40,16 @@ def save_tube(path: str | Path, net: "TubeNet | NetParams", meta: dict[str, Any]
         tmp.write_bytes(buffer.getvalue())
 
 
-def _check_file(path: Path) -> None:
-    """Refuse a missing, empty, non-archive or torch-format (version 1) tube with a plain reason."""
+_HINT = "; rerun 'pinstt train'"
+
+
+def _check_archive(path: Path, data: bytes) -> None:
+    """Refuse a torch-format (version 1) tube by name."""
     try:
-        size = path.stat().st_size
-    except FileNotFoundError:
-        raise ArtifactError(f"{path}: no such tube; run 'pinstt train' first") from None
-    except OSError as exc:
-        raise ArtifactError(f"{path}: cannot read the tube ({exc.strerror})") from None
-    if path.is_dir():
-        raise ArtifactError(f"{path}: is a folder, expected a tube.npz written by 'pinstt train'")
-    if size == 0:
-        raise ArtifactError(f"{path}: not a loadable pinstt tube (an empty file); rerun "
-                            "'pinstt train'")
-    if not zipfile.is_zipfile(path):
-        raise ArtifactError(f"{path}: not a loadable pinstt tube (not a file written by "
-                            "'pinstt train'); give the tube.npz of this case")
-    try:
-        with zipfile.ZipFile(path) as archive:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
             names = archive.namelist()
-    except (zipfile.BadZipFile, OSError, ValueError):
-        names = []
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError):
+        return
     if any(n.endswith("data.pkl") for n in names):  # what torch.save writes
         from pinstt import __version__
         from pinstt.artifacts import FORMAT_VERSIONS
@@ -73,30 +63,27 @@ def _check_file(path: Path) -> None:
 def load_tube(path: str | Path) -> tuple[NetParams, dict[str, Any]]:
     """Load ``tube.npz`` as data (never code): its float64 weights and checked metadata."""
     path = Path(path)
-    _check_file(path)
+    data = read_input(path, "tube", missing="; run 'pinstt train' first")
+    _check_archive(path, data)
+    arrays = load_npz(data, path, "loadable pinstt tube", hint=_HINT)
+    if "meta" not in arrays:
+        raise ArtifactError(f"{path}: not a pinstt tube (no metadata){_HINT}")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            if "meta" not in data.files:
-                raise ArtifactError(f"{path}: not a pinstt tube (no metadata)")
-            meta = json.loads(str(data["meta"]))
-            meta = check_meta(meta, "tube", path)
-            arch_text = str(data["architecture"]) if "architecture" in data.files else None
-            state = {k[len(_WEIGHT):]: data[k] for k in data.files if k.startswith(_WEIGHT)}
+        meta = json.loads(text_of(arrays, "meta"))
+        meta = check_meta(meta, "tube", path)
+        arch_text = text_of(arrays, "architecture") if "architecture" in arrays else None
     except ArtifactError:
         raise
-    except ValueError as exc:  # bad JSON, or an object array that would need a pickle
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ArtifactError(f"{path}: not a loadable pinstt tube ({first[:160]}); rerun "
-                            "'pinstt train'") from None
-    except (KeyError, TypeError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        raise ArtifactError(f"{path}: not a loadable pinstt tube (truncated or damaged: "
-                            f"{type(exc).__name__}); rerun 'pinstt train'") from None
+    except (KeyError, TypeError, ValueError, RecursionError) as exc:
+        raise ArtifactError(f"{path}: not a loadable pinstt tube (its metadata is damaged: "
+                            f"{type(exc).__name__}){_HINT}") from None
+    state = {k[len(_WEIGHT):]: v for k, v in arrays.items() if k.startswith(_WEIGHT)}
     try:
         if arch_text is None:
             raise ValueError("no architecture")
         params = params_from_state(json.loads(arch_text), state)
-    except (KeyError, TypeError, ValueError) as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    except (KeyError, TypeError, ValueError, AttributeError, RecursionError, IndexError) as exc:
+        first = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
         raise ArtifactError(f"{path}: tube weights do not match its architecture ({first})") \
             from None
     return params, meta
