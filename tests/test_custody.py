@@ -231,8 +231,57 @@ def test_raw_onnx_needs_uncertified(pipeline, tmp_path) -> None:
     net, _ = load_tube(pipeline / "tube.npz")
     export_onnx(net, tmp_path / "raw.onnx", {}, np.linspace(0, net.t_final, 9), 1e-3)
     with pytest.raises(CertificateError, match="not a certified pinstt tube"):
-        TubeModel(tmp_path / "raw.onnx")
+        TubeModel(tmp_path / "raw.onnx", case=pipeline / f"{CASE}.yaml")
     assert not TubeModel(tmp_path / "raw.onnx", uncertified=True).certified
+
+
+def test_a_case_named_in_the_model_is_never_opened(pipeline, tmp_path, monkeypatch) -> None:
+    """Without case= the model is refused before anything its metadata names is read."""
+    import pinstt.inputs
+
+    opened: list[str] = []
+    real = pinstt.inputs.read_input
+
+    def spy(path, *args, **kwargs):
+        opened.append(str(path))
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(pinstt.inputs, "read_input", spy)
+    with pytest.raises(CertificateError, match="give the case settings"):
+        TubeModel(pipeline / "verified.onnx")
+    assert opened == []
+
+
+def test_a_model_swapped_between_reads_is_refused_or_consistent(pipeline, tmp_path,
+                                                                monkeypatch) -> None:
+    """The file is read once: swapping it after that read changes nothing the model runs."""
+    import onnx
+
+    import pinstt.inputs
+
+    target = tmp_path / "verified.onnx"
+    shutil.copy(pipeline / "verified.onnx", target)
+    forged = onnx.load(str(target))  # the certified model with its centre 5 m off
+    for init in forged.graph.initializer:
+        if init.name == "bc":  # the centre head's bias
+            values = onnx.numpy_helper.to_array(init) + np.float32(5.0)
+            init.CopyFrom(onnx.numpy_helper.from_array(values, init.name))
+    real = pinstt.inputs.read_input
+
+    def swap_after_read(path, *args, **kwargs):
+        data = real(path, *args, **kwargs)
+        if Path(path) == target:  # the attacker wins every race after the read
+            onnx.save(forged, str(target))
+        return data
+
+    monkeypatch.setattr(pinstt.inputs, "read_input", swap_after_read)
+    model = TubeModel(target, case=pipeline / f"{CASE}.yaml")
+    reference = TubeModel(pipeline / "verified.onnx", case=pipeline / f"{CASE}.yaml")
+    times = np.linspace(0.0, reference.t_final or 1.0, 7)
+    assert model.certified
+    np.testing.assert_array_equal(model.evaluate(times)[0], reference.evaluate(times)[0])
+    swapped = TubeModel(target, uncertified=True)  # what a second read would have run
+    assert np.max(np.abs(swapped.evaluate(times)[0] - reference.evaluate(times)[0])) > 1.0
 
 
 # ---------------------------------------------------------------------------- the network itself

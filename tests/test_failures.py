@@ -187,7 +187,8 @@ def test_inspect_marks_an_unreadable_upstream_artifact(built: Path,
     rewrite_npz(a / "tube.npz", built / "future" / "tube-up.npz",
                 inputs={**meta["inputs"], "collocation": {"path": "future/coll999.npz",
                                                           "sha256": _sha(coll)}})
-    code, out, err = run_cli(["inspect", "future/tube-up.npz", "--json"], capsys)
+    code, out, err = run_cli(["inspect", "future/tube-up.npz", "--json", "--inputs", "future",
+                             "specs"], capsys)
     assert code == 0, err
     rows = {r["path"]: r for r in json.loads(out) if "status" in r}
     status = rows["future/coll999.npz"]["status"]

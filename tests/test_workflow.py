@@ -144,10 +144,12 @@ def test_nominal_simulation_and_inspect(built: tuple[Path, subprocess.CompletedP
     assert (sim / "nominal.mcap").stat().st_size > 0
     assert summary["meta"]["kind"] == "simulation"
 
-    text = pinstt(workdir, "inspect", "artifacts/quadrotor/verified.onnx")
+    text = pinstt(workdir, "inspect", "artifacts/quadrotor/verified.onnx", "--inputs",
+                  "artifacts/quadrotor", "specs")
     assert text.returncode == 0, text.stderr
     assert text.stdout.startswith("artifacts/quadrotor/verified.onnx: onnx v1")
-    js = pinstt(workdir, "inspect", "--json", "artifacts/quadrotor/verified.onnx")
+    js = pinstt(workdir, "inspect", "--json", "artifacts/quadrotor/verified.onnx", "--inputs",
+                "artifacts/quadrotor", "specs")
     rows = json.loads(js.stdout)
     kinds = {r["path"]: r["meta"]["kind"] for r in rows if "meta" in r}
     assert kinds == {"artifacts/quadrotor/verified.onnx": "onnx",

@@ -13,6 +13,10 @@ from pinstt.errors import ArtifactError
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of `pinstt inspect`."""
     parser.add_argument("artifact", type=Path)
+    parser.add_argument("--inputs", type=Path, nargs="+", default=[], metavar="PATH",
+                        help="files or folders whose recorded inputs may be opened, hashed and "
+                             "followed (e.g. --inputs artifacts/quadrotor specs); paths an "
+                             "artifact records are never opened otherwise")
     parser.add_argument("--json", action="store_true", help="print the chain as JSON")
 
 
@@ -44,65 +48,123 @@ def read_any_meta(path: Path, *, check: bool = True) -> dict[str, Any]:
 
 
 def _read_raw_meta(path: Path) -> Any:
-    """The provenance record stored in ``path``, unchecked."""
-    if not path.exists():
-        raise ArtifactError(f"{path}: no such artifact")
+    """The provenance record stored in ``path``, unchecked (read once, within the caps)."""
+    from pinstt.inputs import ARTIFACT_LIMIT, LOG_LIMIT, load_npz, read_input, text_of
+
     suffix = path.suffix
+    if suffix not in (".npz", ".pt", ".json", ".onnx", ".mcap"):
+        raise ArtifactError(f"{path}: unknown artifact type '{suffix[:20]}' (expected .npz, "
+                            ".pt, .json, .onnx or .mcap)")
+    data = read_input(path, "artifact", limit=LOG_LIMIT if suffix == ".mcap" else ARTIFACT_LIMIT)
     try:
         if suffix == ".npz":
-            import numpy as np
-
-            with np.load(path, allow_pickle=False) as data:
-                return json.loads(str(data["meta"]))
+            return json.loads(text_of(load_npz(data, path, "pinstt artifact"), "meta"))
         if suffix == ".pt":
+            import io
+
             import torch
 
-            return json.loads(torch.load(path, map_location="cpu", weights_only=True)["meta_json"])
+            return json.loads(torch.load(io.BytesIO(data), map_location="cpu",
+                                         weights_only=True)["meta_json"])
         if suffix == ".json":
-            return json.loads(path.read_text())["meta"]
+            from pinstt.inputs import strip_bom
+
+            return json.loads(strip_bom(data.decode("utf-8")))["meta"]
         if suffix == ".onnx":
-            import onnx
+            return json.loads(_onnx_props(data)["pinstt_meta"])
+        from pinstt.sim.mcap_log import read_metadata
 
-            props = {p.key: p.value for p in onnx.load(str(path), load_external_data=False).metadata_props}
-            return json.loads(props["pinstt_meta"])
-        if suffix == ".mcap":
-            from pinstt.sim.mcap_log import read_metadata
-
-            return read_metadata(path)
+        return read_metadata(path, data=data)
+    except ArtifactError:
+        raise
     except Exception as exc:  # noqa: BLE001 - a corrupt file fails in library-specific ways
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        raise ArtifactError(f"{path}: no readable pinstt metadata ({type(exc).__name__}"
-                            f"{': ' + reason[:200] if reason else ''})") from None
-    raise ArtifactError(f"{path}: unknown artifact type '{suffix}' (expected .npz, .pt, .json, "
-                        ".onnx or .mcap)")
+        raise ArtifactError(f"{path}: no readable pinstt metadata ({type(exc).__name__})") \
+            from None
 
 
-def chain(path: Path, depth: int = 0, seen: set[str] | None = None) -> list[dict[str, Any]]:
-    """This artifact's metadata, then each input's, recursively (spec and settings are leaves)."""
+def _onnx_props(data: bytes) -> dict[str, str]:
+    """The metadata_props of the ONNX model ``data``."""
+    import onnx
+
+    return {p.key: p.value for p in onnx.load_model_from_string(data).metadata_props}
+
+
+def _recorded(meta: dict[str, Any], path: Path) -> list[tuple[str, str, str]]:
+    """(name, path, sha256) of every input ``meta`` records; a malformed record is refused."""
+    inputs = meta.get("inputs", {})
+    if not isinstance(inputs, dict) or not all(
+            isinstance(v, dict) and isinstance(v.get("path"), str)
+            and isinstance(v.get("sha256"), str) for v in inputs.values()):
+        raise ArtifactError(f"{path}: malformed provenance (meta.inputs must map each input to "
+                            "its path and sha256); rebuild it with pinstt")
+    return [(str(name), v["path"], v["sha256"]) for name, v in inputs.items()]
+
+
+def allowed(src: Path, named: list[Path]) -> bool:
+    """Whether the recorded input ``src`` is a file the user named, or inside a folder named
+    (symbolic links resolved: a link out of a named folder is not inside it)."""
+    try:
+        real = src.resolve()
+    except (OSError, RuntimeError):
+        return False
+    for entry in named:
+        try:
+            root = entry.resolve()
+        except (OSError, RuntimeError):
+            continue
+        if real == root or (root.is_dir() and real.is_relative_to(root)):
+            return True
+    return False
+
+
+def chain(path: Path, depth: int = 0, seen: set[str] | None = None,
+          named: list[Path] | None = None) -> list[dict[str, Any]]:
+    """This artifact's metadata, then each input's, recursively (spec and settings are leaves);
+    an input is opened only when it lies in ``named`` (files or folders the user named)."""
     from pinstt.artifacts import sha256_file
 
     seen = set() if seen is None else seen
+    named = [] if named is None else named
     meta = read_any_meta(path)
     rows = [{"depth": depth, "path": str(path), "meta": meta}]
-    for name, entry in meta.get("inputs", {}).items():
-        src = Path(entry["path"])
-        key = f"{src}:{entry['sha256']}"
-        status = "missing" if not src.exists() else (
-            "matches" if sha256_file(src) == entry["sha256"] else "CHANGED since")
+    for name, recorded, sha in _recorded(meta, path):
+        src = Path(recorded)
+        key = f"{src}:{sha}"
+        if not allowed(src, named):
+            status = "not opened (name it or its folder with --inputs to check it)"
+        elif not src.exists():
+            status = "missing"
+        else:
+            try:
+                status = "matches" if sha256_file(src) == sha else "CHANGED since"
+            except ArtifactError as exc:
+                status = f"unreadable: {exc}"
         row = {"depth": depth + 1, "path": str(src), "input": name, "status": status,
-               "sha256": entry["sha256"]}
+               "sha256": sha}
         rows.append(row)
         if status == "matches" and key not in seen and src.suffix in (".npz", ".pt", ".json", ".onnx"):
             seen.add(key)
             try:
-                rows.extend(chain(src, depth + 1, seen))
+                rows.extend(chain(src, depth + 1, seen, named))
             except ArtifactError as exc:  # an upstream file pinstt cannot read: say so, go on
                 row["status"] = f"matches, but unreadable: {exc}"
     return rows
 
 
+def _failed_text(failed: Any) -> str:
+    """The failed tracking conditions of a certificate, however malformed the list."""
+    if not isinstance(failed, list):
+        return ""
+    return ", ".join(f"{str(f.get('name'))[:40]} short by {-float(f['margin']):.4g}"
+                     for f in failed if isinstance(f, dict)
+                     and isinstance(f.get("margin"), (int, float))
+                     and not isinstance(f.get("margin"), bool))
+
+
 def verdicts(rows: list[dict[str, Any]]) -> list[str]:
     """The certificate's verdicts met along the chain: tube certified?, tracking proven?"""
+    from pinstt.inputs import JSON_LIMIT, read_input
+
     out = []
     for row in rows:
         path = Path(row["path"])
@@ -110,28 +172,28 @@ def verdicts(rows: list[dict[str, Any]]) -> list[str]:
             continue
         try:
             if path.suffix == ".onnx":
-                import onnx
-
-                props = {p.key: p.value for p in onnx.load(str(path),
-                                                           load_external_data=False).metadata_props}
-                out.append(f"{path}: tracking {props.get('tracking', 'not stated (older export)')}")
+                props = _onnx_props(read_input(path, "artifact"))
+                out.append(f"{path}: tracking "
+                           f"{props.get('tracking', 'not stated (older export)')[:300]}")
             elif row["meta"].get("kind") == "certificate":
-                cert = json.loads(path.read_text())
-                tr = cert.get("tracking") or {}
-                fails = ", ".join(f"{f['name']} short by {-float(f['margin']):.4g}"
-                                  for f in tr.get("failed", [])
-                                  if isinstance(f.get("margin"), (int, float)))
-                out.append(f"{path}: tube {'CERTIFIED' if cert.get('passed') else 'NOT certified'}"
-                           f"; tracking {'PROVEN' if tr.get('proven') else 'NOT proven'}"
-                           f"{' (' + (tr.get('reason') or fails) + ')' if not tr.get('proven') else ''}")
-        except (OSError, ValueError, KeyError):  # the chain above already said what it could
+                cert = json.loads(read_input(path, "certificate", limit=JSON_LIMIT))
+                tr = cert.get("tracking") if isinstance(cert, dict) else None
+                tr = tr if isinstance(tr, dict) else {}
+                reason = tr.get("reason") if isinstance(tr.get("reason"), str) else ""
+                why = (reason[:200] or _failed_text(tr.get("failed")))
+                out.append(f"{path}: tube {'CERTIFIED' if cert.get('passed') is True else 'NOT certified'}"
+                           f"; tracking {'PROVEN' if tr.get('proven') is True else 'NOT proven'}"
+                           f"{' (' + why + ')' if tr.get('proven') is not True and why else ''}")
+        except (ArtifactError, ValueError, KeyError, TypeError, RecursionError):
+            continue  # the chain above already said what it could
+        except Exception:  # noqa: BLE001 - protobuf's DecodeError and others
             continue
     return out
 
 
 def run(args: argparse.Namespace) -> int:
     """Print the chain (indented text, or JSON with ``--json``); exit 2 on an unreadable file."""
-    rows = chain(args.artifact)
+    rows = chain(args.artifact, named=list(args.inputs))
     if args.json:
         print(json.dumps(rows, indent=2, default=str))
         return 0

@@ -14,20 +14,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from pinstt.artifacts import check_meta
-    from pinstt.errors import ArtifactError
+    from pinstt.errors import ArtifactError, OutputError
     from pinstt.sim.mcap_log import read_metadata
     from pinstt.sim.plot import plot_run
 
+    if args.output_dir is not None and args.output_dir.exists() and not args.output_dir.is_dir():
+        raise OutputError(f"{args.output_dir}: is a file; -o names the folder the PNGs go in")
     for mcap in args.runs:
-        if not mcap.exists():
-            raise ArtifactError(f"{mcap}: no such log")
         try:
             meta = read_metadata(mcap)
+        except ArtifactError:
+            raise
         except Exception:  # noqa: BLE001 - corrupt file: plot_run reports it clearly
             meta = {}
-        if "format_version" in meta:  # a pinstt log: refuse a format this pinstt cannot read
+        if isinstance(meta, dict) and "format_version" in meta:  # refuse an unknown format
             check_meta(meta, "log", mcap)
         out = args.output_dir or mcap.with_name(mcap.stem + "_figures")
+        if out.exists() and not out.is_dir():
+            raise OutputError(f"{out}: is a file, not the folder for {mcap}'s figures; move it "
+                              "or pass -o FOLDER")
         for png in plot_run(mcap, out):
             print(png)
     return 0

@@ -18,6 +18,7 @@ Example::
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -351,33 +352,39 @@ class McapLog:
 # Reading
 
 
+def _log_bytes(path: str | os.PathLike[str], data: bytes | None) -> io.BytesIO:
+    """The log ``path`` as a stream: ``data`` when given, else one capped read of the file."""
+    from pinstt.inputs import LOG_LIMIT, read_input
+
+    return io.BytesIO(read_input(path, "MCAP log", limit=LOG_LIMIT) if data is None else data)
+
+
 def read_topics(path: str | os.PathLike[str],
-                topics: Iterable[str] | None = None) -> dict[str, list[tuple[float, Any]]]:
+                topics: Iterable[str] | None = None, *,
+                data: bytes | None = None) -> dict[str, list[tuple[float, Any]]]:
     """Every message of a pinstt MCAP by topic: ``{topic: [(t_seconds, decoded JSON), ...]}``,
-    in log-time order."""
+    in log-time order (``data``: the file's bytes, if already read)."""
     out: dict[str, list[tuple[float, Any]]] = {}
-    with open(path, "rb") as stream:
-        reader = make_reader(stream)
-        for _schema, channel, message in reader.iter_messages(
-                topics=list(topics) if topics is not None else None, log_time_order=True):
-            out.setdefault(channel.topic, []).append(
-                (message.log_time * 1e-9, json.loads(message.data)))
+    reader = make_reader(_log_bytes(path, data))
+    for _schema, channel, message in reader.iter_messages(
+            topics=list(topics) if topics is not None else None, log_time_order=True):
+        out.setdefault(channel.topic, []).append(
+            (message.log_time * 1e-9, json.loads(message.data)))
     return out
 
 
-def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
+def read_metadata(path: str | os.PathLike[str], *, data: bytes | None = None) -> dict[str, Any]:
     """The metadata dict a :class:`McapLog` stored (empty if the file has none)."""
-    with open(path, "rb") as stream:
-        for record in make_reader(stream).iter_metadata():
-            if record.name == METADATA_NAME:
-                return json.loads(record.metadata["json"])
+    for record in make_reader(_log_bytes(path, data)).iter_metadata():
+        if record.name == METADATA_NAME:
+            return json.loads(record.metadata["json"])
     return {}
 
 
-def read_schemas(path: str | os.PathLike[str]) -> dict[str, tuple[str, dict[str, Any]]]:
+def read_schemas(path: str | os.PathLike[str], *,
+                 data: bytes | None = None) -> dict[str, tuple[str, dict[str, Any]]]:
     """``{topic: (schema name, JSON Schema)}`` of every channel in the file."""
-    with open(path, "rb") as stream:
-        summary = make_reader(stream).get_summary()
+    summary = make_reader(_log_bytes(path, data)).get_summary()
     if summary is None:
         return {}
     out = {}
@@ -386,4 +393,3 @@ def read_schemas(path: str | os.PathLike[str]) -> dict[str, tuple[str, dict[str,
         if schema is not None:
             out[channel.topic] = (schema.name, json.loads(schema.data))
     return out
-

@@ -35,53 +35,151 @@ _AGENT_COLORS = ("black", "tab:purple", "tab:cyan", "tab:brown", "tab:olive", "t
 _COMPONENT_STYLES = ("-", "--", ":", "-.")
 
 
+#: most signal components (and agents) a log may declare: a plot of more is unreadable anyway
+MAX_SIGNAL_DIM = 64
+#: region shapes the figures draw, and the fields each needs
+_REGION_FIELDS = {"ball": ("center", "radius"), "box": ("center", "half"),
+                  "cylinder": ("center", "radius")}
+
+
+def _short(value: Any) -> str:
+    """A metadata value for a message (at most 40 characters)."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _check_regions(regions: Any, bad: Any) -> list[dict[str, Any]]:
+    """The log's region primitives, each field the figures read checked (finite numbers of the
+    right lengths, a name, a colour); shapes the figures do not draw are kept as they are."""
+    if not isinstance(regions, list):
+        raise bad("metadata regions is not a list")
+    out = []
+    for k, prim in enumerate(regions):
+        if not isinstance(prim, dict) or not isinstance(prim.get("shape"), str):
+            raise bad(f"region {k} is not a mapping with a shape")
+        fields = _REGION_FIELDS.get(prim["shape"])
+        if fields is None:
+            out.append(prim)
+            continue
+        try:
+            centre = np.asarray(prim["center"], dtype=float)
+            color = np.asarray(prim.get("color", (0.5, 0.5, 0.5, 0.45)), dtype=float)
+            size = np.asarray(prim[fields[1]], dtype=float)
+            axis = prim.get("axis", 2)
+        except (KeyError, TypeError, ValueError):
+            raise bad(f"region {k} ({prim['shape'][:20]}) lacks {' or '.join(fields)} or holds "
+                      "non-numbers") from None
+        ok = (centre.ndim == 1 and 2 <= centre.size <= 3 and np.all(np.isfinite(centre))
+              and color.shape in ((3,), (4,)) and np.all((color >= 0) & (color <= 1))
+              and np.all(np.isfinite(size)) and np.all(size >= 0)
+              and (size.shape == () if fields[1] == "radius" else size.shape == centre.shape)
+              and not isinstance(axis, bool) and axis in (0, 1, 2))
+        if not ok:
+            raise bad(f"region {k} ({prim['shape'][:20]}) has a malformed centre, size, axis or "
+                      "colour")
+        out.append({**prim, "name": str(prim.get("name", f"region {k}"))[:40],
+                    "center": centre.tolist(), fields[1]: size.tolist(),
+                    "color": color.tolist(), "axis": axis})
+    return out
+
+
 class RunLog:
     """The arrays of one simulation log: t (T,), x, v (T, L, m), u, e_v (T, L, p), gamma (T, p),
     c (T, m), agent_r (T, K), margin_min (T,), plus the run's metadata."""
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
-        """Read ``path`` (an MCAP written by ``write_simulation_log``)."""
+        """Read ``path`` (an MCAP written by ``write_simulation_log``) once; refuse a log whose
+        metadata or messages are not what that writes (shapes, counts, finite numbers)."""
+        from pinstt.inputs import LOG_LIMIT, read_input
+
+        data = read_input(path, "log", limit=LOG_LIMIT)
         try:
-            self.meta = read_metadata(path)
-            topics = read_topics(path, _TOPICS)
-        except FileNotFoundError:
-            raise ArtifactError(f"{path}: no such log") from None
+            meta = read_metadata(path, data=data)
+            topics = read_topics(path, _TOPICS, data=data)
         except Exception as exc:  # noqa: BLE001 - a corrupt file of any kind
-            raise ArtifactError(f"{path}: not a readable MCAP log ({exc})") from None
+            raise ArtifactError(f"{path}: not a readable MCAP log ({type(exc).__name__})") \
+                from None
         missing = [t for t in _TOPICS if t not in topics]
-        if missing or "signal_dim" not in self.meta:
+        if missing or not isinstance(meta, dict) or "signal_dim" not in meta:
             raise ArtifactError(f"{path}: not a pinstt simulation log (missing "
                                 f"{', '.join(missing) or 'run metadata'})")
+        self.meta = meta
 
-        def stack(topic: str, key: str) -> np.ndarray:
-            return np.array([msg[key] for _, msg in topics[topic]], dtype=float)
+        def bad(what: str) -> ArtifactError:
+            return ArtifactError(f"{path}: not a pinstt simulation log ({what})")
 
-        self.t = stack("/state", "t")
-        self.x, self.v = stack("/state", "x"), stack("/state", "v")
-        self.u = stack("/control", "u")
-        self.e_v, self.gamma = stack("/funnel", "e_v"), stack("/funnel", "gamma")
-        self.c = stack("/tube", "c")
-        self.agent_r = stack("/tube", "agent_r").reshape(len(self.t), -1)
-        self.margin_min = stack("/margin", "min")
-        self.agents = int(self.meta.get("agents", 1))
-        self.block = int(self.meta["signal_dim"]) // self.agents
-        self.input_limit = np.asarray(self.meta.get("input_limit", []), dtype=float)
-        self.velocity_limit = np.asarray(self.meta.get("velocity_limit", []), dtype=float)
-        self.regions: list[dict[str, Any]] = list(self.meta.get("regions", []))
-        names = self.meta.get("components") or ["x", "y", "z"][:self.block]
-        self.names = tuple(str(n) for n in names)[:self.block]
+        def count(key: str, default: int | None, most: int) -> int:
+            value = meta.get(key, default)
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= most:
+                raise bad(f"metadata {key} is {_short(value)}, expected a whole number from 1 "
+                          f"to {most}")
+            return value
+
+        dim = count("signal_dim", None, MAX_SIGNAL_DIM)
+        self.agents = count("agents", 1, MAX_SIGNAL_DIM)
+        if dim % self.agents:
+            raise bad(f"signal_dim {dim} is not a multiple of agents {self.agents}")
+        self.block = dim // self.agents
+
+        def stack(topic: str, key: str, ndim: int) -> np.ndarray:
+            try:
+                values = np.array([msg[key] for _, msg in topics[topic]], dtype=float)
+            except (KeyError, TypeError, ValueError, OverflowError):
+                raise bad(f"the {topic} messages' '{key}' are missing, ragged or not numbers") \
+                    from None
+            if values.ndim != ndim or values.shape[0] != len(topics["/state"]):
+                raise bad(f"the {topic} messages' '{key}' have shape {values.shape}, expected "
+                          f"{ndim} axes with one row per state message")
+            return values
+
+        if not topics["/state"]:
+            raise bad("no /state messages")
+        self.t = stack("/state", "t", 1)
+        self.x, self.v = stack("/state", "x", 3), stack("/state", "v", 3)
+        self.u = stack("/control", "u", 3)
+        self.e_v, self.gamma = stack("/funnel", "e_v", 3), stack("/funnel", "gamma", 2)
+        self.c = stack("/tube", "c", 2)
+        self.agent_r = stack("/tube", "agent_r", 2)
+        self.margin_min = stack("/margin", "min", 1)
+        rollouts = self.x.shape[1]
+        for name, arr, shape in (("x", self.x, (rollouts, dim)), ("v", self.v, (rollouts, dim)),
+                                 ("c", self.c, (dim,)), ("agent_r", self.agent_r, (self.agents,)),
+                                 ("u", self.u, (rollouts, self.u.shape[2])),
+                                 ("e_v", self.e_v, (rollouts, self.u.shape[2])),
+                                 ("gamma", self.gamma, (self.u.shape[2],))):
+            if arr.shape[1:] != shape:
+                raise bad(f"'{name}' has rows of shape {arr.shape[1:]}, expected {shape} for "
+                          f"signal_dim {dim} and {self.agents} agent(s)")
+        if not np.all(np.isfinite(self.t)) or np.any(np.diff(self.t) < 0):
+            raise bad("the /state times are not finite and increasing")
+        try:
+            self.input_limit = np.asarray(meta.get("input_limit", []), dtype=float).reshape(-1)
+            self.velocity_limit = np.asarray(meta.get("velocity_limit", []),
+                                             dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise bad("metadata input_limit or velocity_limit is not a list of numbers") \
+                from None
+        self.regions: list[dict[str, Any]] = _check_regions(meta.get("regions", []), bad)
+        names = meta.get("components") or ["x", "y", "z"][:self.block]
+        names = names if isinstance(names, list) else []
+        self.names = tuple(str(n)[:40] for n in names)[:self.block]
         if len(self.names) < self.block:
             self.names = tuple(f"s{j}" for j in range(self.block))
-        agent_names = [str(a) for a in self.meta.get("agent_names") or []]
+        agent_names = meta.get("agent_names") or []
+        agent_names = [str(a)[:40] for a in agent_names] if isinstance(agent_names, list) else []
         self.agent_names = tuple(agent_names) if len(agent_names) == self.agents else tuple(
             f"a{g + 1}" for g in range(self.agents))
-        model = str((self.meta.get("plant") or {}).get("model", ""))
+        plant = meta.get("plant")
+        model = str(plant.get("model", "")) if isinstance(plant, dict) else ""
         self.arm = model == "franka"
         self.input_unit = "N·m" if self.arm else "m/s²"
         # the arm's funnel is on the joint speeds (rad/s); a point mass's on its velocity (m/s)
         self.funnel_unit = "rad/s" if self.arm else "m/s"
-        dq = [msg.get("dq") for _, msg in topics["/state"]]
-        self.dq = np.array(dq, dtype=float) if dq and all(d is not None for d in dq) else None
+        dq = [msg.get("dq") if isinstance(msg, dict) else None for _, msg in topics["/state"]]
+        try:
+            self.dq = np.array(dq, dtype=float) if dq and all(d is not None for d in dq) else None
+        except (TypeError, ValueError):
+            raise bad("the /state messages' 'dq' are ragged or not numbers") from None
 
     def signal_names(self) -> list[str]:
         """Flat names of the signal's components (``x``; ``a1.x`` per agent when several)."""
