@@ -72,13 +72,30 @@ def check_meta(meta: Any, kind: str, path: str | os.PathLike[str]) -> dict[str, 
         raise ArtifactError(f"{path}: not a pinstt artifact (no provenance metadata); "
                             f"rebuild it with the pinstt stage that makes {kind} artifacts")
     if meta.get("kind") != kind:
-        raise ArtifactError(f"{path}: is a {meta.get('kind')!r} artifact, expected {kind!r}")
+        raise ArtifactError(f"{path}: is a {_shown(meta.get('kind'))} artifact, expected {kind!r}")
     expected = FORMAT_VERSIONS[kind]
+    version = meta["format_version"]
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise ArtifactError(f"{path}: {kind} format version is {_shown(version)}, a "
+                            f"{type(version).__name__}, not a whole number (this pinstt reads "
+                            f"version {expected}); the file was edited or not made by pinstt")
     if meta["format_version"] != expected:
         raise ArtifactError(
             f"{path}: {kind} format version {meta['format_version']} is not supported "
             f"(this pinstt {__version__} reads version {expected}); rebuild it with this pinstt")
+    inputs = meta.get("inputs", {})
+    if not isinstance(inputs, dict) or not all(
+            isinstance(v, dict) and isinstance(v.get("path"), str)
+            and isinstance(v.get("sha256"), str) for v in inputs.values()):
+        raise ArtifactError(f"{path}: malformed provenance (meta.inputs must map each input to "
+                            "its path and sha256); rebuild it with pinstt")
     return meta
+
+
+def _shown(value: Any) -> str:
+    """A metadata value for a message: its repr, at most 40 characters."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def input_hash(meta: Mapping[str, Any], name: str) -> str | None:

@@ -136,6 +136,19 @@ def _later_stage_settings(case: CaseConfig, spec: ir.Spec) -> None:
         if key in ctrl:
             per_axis(ctrl[key], n, f"controller.{key}", path)
     params.vector(system, "initial_velocity", n, "system", default=0.0)
+    from pinstt.control.tracking import mass_ratio_range
+
+    mass_ratio_range(system, path)  # verify's model class and simulate's payloads
+
+
+def _warm_start(case: CaseConfig, spec: ir.Spec) -> None:
+    """The waypoints train's warm start will follow (region names, sizes, times)."""
+    if not isinstance(case.training.get("warm_start"), dict):
+        return
+    from pinstt.tube.task import initial_state
+    from pinstt.tube.waypoints import parse_waypoints
+
+    parse_waypoints(spec, case, initial_state(spec, case))
 
 
 def _scenarios(case: CaseConfig, spec: ir.Spec) -> None:
@@ -168,6 +181,7 @@ def check_case(case: CaseConfig, spec: ir.Spec) -> None:
     check_sizes(case, spec)
     try:
         _later_stage_settings(case, spec)
+        _warm_start(case, spec)
     except ConfigError as exc:
         raise _in_file(exc, case) from None
     _scenarios(case, spec)

@@ -139,7 +139,7 @@ def test_check_meta_refuses_wrong_kind() -> None:
 
 
 @pytest.mark.parametrize("kind", sorted(FORMAT_VERSIONS))
-@pytest.mark.parametrize("version", [0, 999, "1"])
+@pytest.mark.parametrize("version", [0, 999])
 def test_check_meta_refuses_unknown_format_version(kind: str, version: object) -> None:
     meta = {**make_meta(kind, {}), "format_version": version}
     with pytest.raises(ArtifactError) as err:
@@ -149,6 +149,26 @@ def test_check_meta_refuses_unknown_format_version(kind: str, version: object) -
     assert f"{kind} format version {version} is not supported" in text
     assert f"reads version {FORMAT_VERSIONS[kind]}" in text
     assert "rebuild" in text
+
+
+@pytest.mark.parametrize("kind", sorted(FORMAT_VERSIONS))
+@pytest.mark.parametrize("version", [str(v) for v in sorted(set(FORMAT_VERSIONS.values()))]
+                         + [2.0, True, None, [2]])
+def test_a_format_version_of_the_wrong_type_is_named_as_such(kind: str, version: object) -> None:
+    meta = {**make_meta(kind, {}), "format_version": version}
+    with pytest.raises(ArtifactError) as err:
+        check_meta(meta, kind, "x/artifact")
+    text = str(err.value)
+    assert f"a {type(version).__name__}, not a whole number" in text, text
+    assert "is not supported" not in text
+
+
+@pytest.mark.parametrize("inputs", [[], "x", {"spec": "a.stl"}, {"spec": {"path": 1}},
+                                    {"spec": {"path": "a", "sha256": None}}])
+def test_malformed_provenance_is_refused(inputs: object) -> None:
+    meta = {**make_meta("tube", {}), "inputs": inputs}
+    with pytest.raises(ArtifactError, match="malformed provenance"):
+        check_meta(meta, "tube", "x/tube.npz")
 
 
 # ----------------------------------------------------------------------------------------

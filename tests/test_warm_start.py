@@ -12,6 +12,7 @@ import torch
 from pinstt.commands.common import load_case_and_spec
 from pinstt.commands.simulate import system_settings
 from pinstt.config import load_case
+from pinstt.cli import main
 from pinstt.errors import ConfigError
 from pinstt.stl.tube_bounds import tube_robustness
 from pinstt.tube.collocation import make_collocation
@@ -83,11 +84,17 @@ def test_waypoint_grid_resolves_every_move() -> None:
     ("    waypoints: [{t: 0, at: A, formation: {centre: [0, 0]}}]\n", "exactly one of"),
     ("    waypoints: [{t: 0, formation: {centre: [0, 0]}}]\n", "multi-agent"),
 ])
-def test_bad_waypoints_name_the_key(tmp_path: Path, entry: str, words: str) -> None:
-    case, spec = case_2d(tmp_path, entry)
+def test_bad_waypoints_name_the_key(tmp_path: Path, entry: str, words: str,
+                                   capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(ConfigError, match="training.warm_start.waypoints") as err:
-        parse_waypoints(spec, case, initial_state(spec, case))
+        case_2d(tmp_path, entry)  # loading the case checks them, as every stage does
     assert words in str(err.value)
+    for stage in ("sample", "plan"):  # refused up front, not only by train
+        out = tmp_path / stage
+        assert main([stage, "--case", str(tmp_path / "task.yaml"), "-o",
+                     str(out / "x.npz")]) == 2
+        err_text = capsys.readouterr().err
+        assert words in err_text and "Traceback" not in err_text and not out.exists()
 
 
 def test_schema_keeps_warm_start_strict(tmp_path: Path) -> None:

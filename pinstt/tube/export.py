@@ -204,8 +204,9 @@ def _check_file(net: NetParams, file: os.PathLike[str], times: np.ndarray,
                 bound: "Float32Bound") -> tuple[float, str]:
     """Run the written model with onnxruntime; its error at every probe time must lie within
     the proven bound of that time's cell. Returns the largest error seen and where."""
-    import onnxruntime as ort
+    from pinstt.imports import import_held
 
+    ort = import_held("onnxruntime")
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
     opts.inter_op_num_threads = 1

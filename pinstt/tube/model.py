@@ -57,9 +57,10 @@ class TubeModel:
     def _load(self, path: Path, threads: int, case: str | os.PathLike[str] | None,
               uncertified: bool) -> None:
         """Read the file once; build the session and run the custody check on those bytes."""
-        import onnxruntime as ort
-
+        from pinstt.imports import import_held
         from pinstt.inputs import ARTIFACT_LIMIT, read_input
+
+        ort = import_held("onnxruntime")
 
         self.path = path
         if case is None and not uncertified:  # never open a path the model's metadata names
