@@ -208,7 +208,15 @@ def load_case(path: str | Path, *, overrides: dict[str, Any] | None = None) -> C
     if raw["system"].get("model") == "franka":
         data["controller"] = _merge({"psi": DEFAULTS["controller"]["psi"]}, raw.get("controller", {}))
     _default_funnel(data)
-    spec_path = path.parent / data.get("spec", path.with_suffix(".stl").name)
+    spec_name = data.get("spec", path.with_suffix(".stl").name)
+    if not spec_name.strip() or "\0" in spec_name:
+        raise ConfigError(f"{path}: key 'spec': {spec_name!r} names no file; give the .stl "
+                          f"file (e.g. spec: {path.with_suffix('.stl').name}) or leave the key "
+                          "out for the .stl beside the settings")
+    if not spec_name.lower().endswith(".stl"):  # never parse (and quote) another kind of file
+        raise ConfigError(f"{path}: key 'spec': {spec_name[:80]!r} is not a .stl spec file; "
+                          "give the task's .stl file")
+    spec_path = path.parent / spec_name
     from pinstt.derived import derive_defaults
 
     derive_defaults(data, spec_path, path)

@@ -38,7 +38,7 @@ TRAJECTORY_LIMIT = 512 * MiB
 #: largest MCAP log read by ``pinstt plot`` and ``inspect``
 LOG_LIMIT = 2048 * MiB
 #: largest decompressed NPZ member, and all members of one archive together
-MEMBER_LIMIT = 1024 * MiB
+MEMBER_LIMIT = 256 * MiB
 #: most members of one NPZ archive
 MAX_MEMBERS = 10_000
 
@@ -129,6 +129,8 @@ def read_input(path: str | os.PathLike[str], what: str, *, limit: int = ARTIFACT
         raise _raise(error, path, f"is a folder, expected a {what}") from None
     except OSError as exc:
         raise _raise(error, path, f"cannot read the {what} ({exc.strerror})") from None
+    except ValueError:  # a NUL byte in the path
+        raise _raise(error, path, f"no such {what} (the path holds a NUL byte)") from None
     try:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):

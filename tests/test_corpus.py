@@ -68,7 +68,9 @@ def test_malformed_settings_refused_by_every_stage(settings: Path, stage: str, t
                                                     capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
     words = expectation(settings)
-    names = settings.parent / "nowhere.stl" if settings.stem == "missing-spec" else settings
+    names = {"missing-spec": settings.parent / "nowhere.stl",  # the file the error is in
+             "spec-horizon-huge": settings.parent / "../specs/horizon-1.7e308.stl"}.get(settings.stem,
+                                                                               settings)
     refused(stage_argv(stage, settings, out), capsys, names, out, words)
 
 
@@ -76,7 +78,9 @@ def test_corpus_covers_the_issue() -> None:
     stems = {p.stem for p in SETTINGS}
     assert {"nan-r-min", "inf-grid-spacing", "tiny-grid-spacing", "huge-directions",
             "seed-2-pow-70", "L-c-10-pow-400", "missing-velocity-limit", "duplicate-key",
-            "binary-garbage", "scenario-unknown-key", "psi-kind-unknown"} <= stems
+            "binary-garbage", "scenario-unknown-key", "psi-kind-unknown", "alias-bomb",
+            "recursive-alias", "mass-ratio-reversed", "waypoint-unknown-region", "spec-empty",
+            "spec-not-stl", "spec-horizon-huge"} <= stems
 
 
 @pytest.mark.parametrize("name", ["empty.npz", "npy-renamed.npz", "truncated.npz",

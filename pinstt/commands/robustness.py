@@ -152,7 +152,7 @@ def load_trajectory(path: Path, layout: ir.SignalLayout) -> tuple[np.ndarray, fl
     if t.shape[0] < 2:
         raise _fail(path, f"{t.shape[0]} sample(s); at least two are needed to know the time step")
     steps = np.diff(t)
-    dt = float(t[-1] - t[0]) / (t.shape[0] - 1)
+    dt = (float(t[-1]) - float(t[0])) / (t.shape[0] - 1)  # Python floats: inf, no warning
     if not math.isfinite(dt):
         raise _fail(path, f"time step {dt:g} s is not finite (times from {t[0]:g} to "
                           f"{t[-1]:g} s)")
