@@ -31,8 +31,9 @@ def check_known_format(meta: Any, path: Path) -> dict[str, Any]:
     if not isinstance(meta, dict) or "format_version" not in meta:
         raise ArtifactError(f"{path}: not a pinstt artifact (no provenance metadata)")
     kind = meta.get("kind")
-    if kind not in FORMAT_VERSIONS:
-        raise ArtifactError(f"{path}: unknown artifact kind {kind!r} (known: "
+    if not isinstance(kind, str) or kind not in FORMAT_VERSIONS:
+        shown = repr(kind) if len(repr(kind)) <= 40 else repr(kind)[:37] + "..."
+        raise ArtifactError(f"{path}: unknown artifact kind {shown} (known: "
                             f"{', '.join(FORMAT_VERSIONS)}); made by a newer pinstt?")
     return check_meta(meta, kind, path)
 
