@@ -16,7 +16,7 @@ import yaml
 from pinstt.artifacts import atomic_path
 from pinstt.config import CaseConfig, load_case
 from pinstt.errors import ConfigError
-from pinstt.settings_file import read_yaml
+from pinstt.settings_file import parse_yaml, read_yaml
 
 
 def parse_assignment(text: str) -> tuple[list[str], Any]:
@@ -26,11 +26,7 @@ def parse_assignment(text: str) -> tuple[list[str], Any]:
     if not sep or not all(keys):
         raise ConfigError(f"--set {text!r}: expected KEY=VALUE with a dotted key, e.g. "
                           f"tube.L_c=0.8")
-    try:
-        parsed = yaml.safe_load(value)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"--set {text!r}: the value is not YAML ({exc.problem})") from None
-    return keys, parsed
+    return keys, parse_yaml(value, f"--set {text[:80]!r}")  # aliases capped as in a file
 
 
 def apply_assignments(raw: dict[str, Any], assignments: list[str]) -> dict[str, Any]:
@@ -60,7 +56,10 @@ def derive_case(base: Path, assignments: list[str], output: Path) -> CaseConfig:
     header = (f"# derived from {base} by pinstt derive"
               + "".join(f"\n#   --set {a}" for a in assignments) + "\n")
     text = header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
-    spec_text = source.spec_path.read_bytes()
+    from pinstt.errors import SpecError
+    from pinstt.inputs import TEXT_LIMIT, read_input
+
+    spec_text = read_input(source.spec_path, "spec file", limit=TEXT_LIMIT, error=SpecError)
     with atomic_path(spec_copy) as tmp:
         tmp.write_bytes(spec_text)
     with atomic_path(output) as tmp:

@@ -135,17 +135,24 @@ def overrides(sweep: Sweep, variant: Variant, base_scenarios: dict[str, Any]) ->
 
 def benchmark_seconds(path: Path) -> float | None:
     """Wall seconds of one Snakemake benchmark file (its ``s`` column), None if absent."""
+    from pinstt.errors import PinsttError
+    from pinstt.inputs import JSON_LIMIT, read_text
+
     try:
-        rows = list(csv.DictReader(io.StringIO(path.read_text()), delimiter="\t"))
+        text = read_text(path, "benchmark file", limit=JSON_LIMIT)
+        rows = list(csv.DictReader(io.StringIO(text), delimiter="\t"))
         return float(rows[-1]["s"]) if rows else None
-    except (OSError, KeyError, ValueError):
+    except (PinsttError, KeyError, ValueError, TypeError, csv.Error):
         return None
 
 
 def _read_json(path: Path) -> dict[str, Any] | None:
+    from pinstt.errors import PinsttError
+    from pinstt.inputs import JSON_LIMIT, read_text
+
     try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
+        data = json.loads(read_text(path, "JSON file", limit=JSON_LIMIT))
+    except (PinsttError, ValueError, RecursionError):
         return None
     return data if isinstance(data, dict) else None
 
