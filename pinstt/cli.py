@@ -13,7 +13,6 @@ leaves no artifact and no temporary file: every write is atomic (pinstt.artifact
 from __future__ import annotations
 
 import argparse
-import importlib
 import signal
 import sys
 from collections.abc import Sequence
@@ -67,7 +66,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _command_parser(name: str):  # noqa: ANN202 - returns (parser, module)
-    module = importlib.import_module(f"pinstt.commands.{COMMANDS[name]}")
+    from pinstt.imports import import_held
+
+    # held: a Ctrl-C inside a native module's initialisation (onnx, torch) would otherwise
+    # surface as "ImportError: initialization failed"; it arrives right after instead
+    module = import_held(f"pinstt.commands.{COMMANDS[name]}")
     parser = argparse.ArgumentParser(prog=f"pinstt {name}", description=_HELP[name])
     module.add_arguments(parser)
     return parser, module

@@ -61,6 +61,8 @@ class TubeModel:
         from pinstt.inputs import ARTIFACT_LIMIT, read_input
 
         ort = import_held("onnxruntime")
+        if not uncertified:
+            import_held("onnx")  # the custody check's, imported here with the signals held
 
         self.path = path
         if case is None and not uncertified:  # never open a path the model's metadata names
