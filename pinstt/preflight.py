@@ -163,8 +163,37 @@ def _scenario_message(message: str, name: str) -> str:
     return f"scenario '{name}': {message}"
 
 
+def check_agents(case: CaseConfig, spec: ir.Spec) -> None:
+    """The settings' agent count and per-agent dimension against the spec's signal (before any
+    per-axis or per-scenario check, whose errors would name a symptom instead)."""
+    system, layout = case.system, spec.layout
+    declared = (f"the spec {case.spec_path} declares {layout.n_agents} agent(s)"
+                + (f" ({', '.join(layout.agents)})" if layout.agents else "")
+                + f" of {layout.agent_dim} component(s) ({', '.join(layout.components)})")
+    if system["model"] == "franka":
+        return
+    agents = system.get("agents")
+    if agents is not None and int(agents) != layout.n_agents:
+        raise ConfigError(f"{case.path}: key 'system.agents' is {agents} but {declared}; set "
+                          f"system.agents: {layout.n_agents} (or leave it out: it defaults to the "
+                          "spec's count), or change the spec's 'agents' line")
+    dim = system.get("dim")
+    if dim is not None and int(dim) != layout.agent_dim:
+        raise ConfigError(f"{case.path}: key 'system.dim' is {dim} but {declared}; set "
+                          f"system.dim: {layout.agent_dim}, or change the spec's 'signal' line")
+    x0 = system.get("initial_state")
+    flat = [v for row in x0 for v in (row if isinstance(row, list) else [row])] \
+        if isinstance(x0, list) else []
+    if isinstance(x0, list) and len(flat) != layout.dim:
+        per = (f"{layout.n_agents} agents x {layout.agent_dim} = " if layout.n_agents > 1 else "")
+        raise ConfigError(f"{case.path}: key 'system.initial_state' has {len(flat)} number(s) but "
+                          f"{declared}: it needs {per}{layout.dim} (one position per agent, "
+                          "agent by agent in the order of the spec's 'agents' line)")
+
+
 def check_case(case: CaseConfig, spec: ir.Spec) -> None:
     """Every check a later stage would make of ``case``, and the size limits; ConfigError if not."""
+    check_agents(case, spec)
     check_sizes(case, spec)
     try:
         _later_stage_settings(case, spec)

@@ -52,6 +52,9 @@ class TrainReport:
     lipschitz: float
     history: list[dict[str, float]] = field(default_factory=list)
     snapshots: list[dict[str, Any]] = field(default_factory=list)
+    #: the verifier's checks run by training (pinstt.tube.certify): each round, what was short
+    #: and which target moved; whether the tube part ("passed") and tracking part hold
+    certification: dict[str, Any] = field(default_factory=dict)
 
 
 
@@ -229,6 +232,88 @@ class TubeObjective:
             rate = float(dr.abs().max())
         return speed <= keep * self.l_c and rate <= keep * self.l_r
 
+    def worst_values(self, net: TubeNet) -> dict[str, Any]:
+        """What each training target measures, at its worst, for the tube as it is: on the grid
+        and on a grid ten times finer (the rate, radius and tracking terms)."""
+        n = self.t.shape[0]
+        fine = torch.linspace(0.0, self.spec.horizon, 10 * (n - 1) + 1, dtype=self.t.dtype)
+        times = torch.cat([self.t, fine])
+        with torch.no_grad():
+            tube = net.second(times) if self.tracking is not None else net(times)
+            c, r, dc, dr = tube[:4]
+            rho = self.robustness(c[:n], r[:n], 0.0)
+            blocks = dc.reshape(dc.shape[0], self.agents, self.agent_dim)
+            out: dict[str, Any] = {
+                "robustness": float(rho.min()) + self.eta_hat,
+                "speed": float(torch.linalg.norm(blocks, dim=-1).max()),
+                "radius_rate": float(dr.abs().max()),
+                "radius": float(r.min()),
+                "start": float(self.start_fraction * r[0] - self.start_distance(c[0])),
+            }
+            if self.start_velocity is not None:
+                v0, beta0, _ = self.start_velocity
+                gap = (self.x0 - c[0]).reshape(self.agents, self.agent_dim)
+                v_r0 = dc[0] + ((dr[0] - beta0)[:, None] * gap / r[0]).reshape(-1)
+                out["start_velocity"] = (v0 - v_r0).abs()
+            if self.tracking is not None:
+                rate, speed, rate_cap, speed_cap = self.tracking_quantities(times, *tube[1:])
+                out["tracking_rate"] = float((rate - rate_cap).max())
+                out["tracking_speed"] = float((speed - speed_cap).max())
+        return out
+
+    def move_target(self, net: TubeNet, target: str, amount: float) -> tuple[float, float]:
+        """Tighten one training target by ``amount`` beyond the stricter of the target and the
+        tube's own worst value now (a bound the tube already keeps with room to spare would
+        not pull otherwise); (before, after), for the log. Lower bounds (robustness, radius,
+        start) move up, upper bounds (speed, radius_rate, start_velocity and the tracking caps,
+        as one shift of every cap) move down."""
+        worst = self.worst_values(net)
+        if target == "robustness":
+            before = self.delta
+            self.delta = max(self.delta, worst["robustness"]) + amount
+            return before, self.delta
+        if target == "radius":
+            before = self.r_min
+            self.r_min = max(self.r_min, worst["radius"]) + amount
+            return before, self.r_min
+        if target == "start":
+            before = self.start_margin
+            self.start_margin = max(self.start_margin, worst["start"]) + amount
+            return before, self.start_margin
+        if target == "speed":
+            before = self.speed_limit
+            self.speed_limit = max(min(self.speed_limit, worst["speed"]) - amount, 0.0)
+            return before, self.speed_limit
+        if target == "radius_rate":
+            before = self.rate_limit
+            self.rate_limit = max(min(self.rate_limit, worst["radius_rate"]) - amount, 0.0)
+            return before, self.rate_limit
+        if target == "start_velocity" and self.start_velocity is not None:
+            v0, beta0, half = self.start_velocity
+            moved = torch.clamp(torch.minimum(half, worst["start_velocity"]) - amount, min=0.0)
+            self.start_velocity = (v0, beta0, moved)
+            return float(half.min()), float(moved.min())
+        if target in ("tracking_rate", "tracking_speed") and self.tracking is not None:
+            key = "rate_cap" if target == "tracking_rate" else "speed_cap"
+            cap = self.tracking[key]
+            shift = amount + max(0.0, -worst[target])
+            self.tracking = {**self.tracking, key: torch.clamp(cap - shift, min=0.0)}
+            return float(cap.min()), float(self.tracking[key].min())
+        raise ValueError(f"no training target {target!r} in this objective")
+
+    def tracking_quantities(self, times: torch.Tensor, r: torch.Tensor, dc: torch.Tensor,
+                            dr: torch.Tensor, d2c: torch.Tensor, d2r: torch.Tensor
+                            ) -> tuple[torch.Tensor, ...]:
+        """(reference rate, velocity, rate cap, speed cap) of the tracking term at ``times``
+        (the grid first): the quantities :meth:`tracking_error` holds within their caps."""
+        tr = self.tracking_at(times)
+        r, dr, d2r = r[:, None], dr.abs()[:, None], d2r.abs()[:, None]
+        rate = (d2c.abs() + (d2r + tr["beta_rate"]) * tr["zeta"]
+                + (dr + tr["beta"]) * (tr["beta"] * tr["zeta"] + tr["gamma"]) / r
+                + tr["gamma_rate"])
+        speed = dc.abs() + (dr + tr["beta"]) * tr["zeta"] + tr["gamma"]
+        return rate, speed, tr["rate_cap"], tr["speed_cap"]
+
     def tracking_error(self, times: torch.Tensor, r: torch.Tensor, dc: torch.Tensor,
                        dr: torch.Tensor, d2c: torch.Tensor, d2r: torch.Tensor) -> torch.Tensor:
         """Hinge on the tracking proof's pointwise quantities on the grid (feedforward law):
@@ -238,14 +323,8 @@ class TubeObjective:
         (1 - rate_margin) of the velocity limit. The verifier proves the same quantities, over
         every time cell: so the term acts on the grid and at the random times too, where it
         takes the worse of the two neighbouring grid points' funnel and caps."""
-        tr = self.tracking_at(times)
-        r, dr, d2r = r[:, None], dr.abs()[:, None], d2r.abs()[:, None]
-        rate = (d2c.abs() + (d2r + tr["beta_rate"]) * tr["zeta"]
-                + (dr + tr["beta"]) * (tr["beta"] * tr["zeta"] + tr["gamma"]) / r
-                + tr["gamma_rate"])
-        speed = dc.abs() + (dr + tr["beta"]) * tr["zeta"] + tr["gamma"]
-        return (torch.relu(rate - tr["rate_cap"]).mean()
-                + torch.relu(speed - tr["speed_cap"]).mean())
+        rate, speed, rate_cap, speed_cap = self.tracking_quantities(times, r, dc, dr, d2c, d2r)
+        return torch.relu(rate - rate_cap).mean() + torch.relu(speed - speed_cap).mean()
 
     def tracking_at(self, times: torch.Tensor) -> dict[str, Any]:
         """The tracking term's funnel and caps at ``times`` (the grid, then random times): the
@@ -391,13 +470,14 @@ QUICK_ATTEMPT_EPOCHS = 400
 def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan: Any,
              progress: bool, stream: Any, t0: float, *, quick: bool,
              before: TrainReport | None = None) -> tuple[TubeNet, TrainReport]:
-    """One training run from a fresh network (seeded), after the warm start ``warm``."""
+    """One training run from a fresh network (seeded), after the warm start ``warm``, then the
+    verifier's checks on it, training on with each short check's target raised until they pass
+    (:func:`_certify`)."""
     settings = case.training
     torch.manual_seed(int(settings["seed"]))
     dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
     net = build_network(spec, case).to(dtype)
     objective = TubeObjective(spec, case, coll, dtype)
-    lip = objective.lipschitz
     weights = {"start_velocity": 1.0, "tracking": 1.0, **settings["weights"]}
     if warm:
         from pinstt.tube.warm_start import warm_start
@@ -411,31 +491,74 @@ def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan
         warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan,
                    setting=warm, quick=quick, done=accepted)
     learning_rate, soft_temperature = schedule(settings, warm=bool(warm))
-    opt = Adam(net.parameters(), lr=learning_rate)
-    # halve the step when the exact loss plateaus: hinges then settle at exactly zero
-    patience = int(settings["patience"])
-    plateau = ReduceOnPlateau(opt, factor=0.5, patience=max(1, patience // 5), threshold=1e-3)
-    # soft_temperature is relative to the workspace size: gaps between sub-formulas are
-    # metres apart, and log-sum-exp only mixes terms within a few temperatures of each other
-    temperature = soft_temperature * float(np.max(net.c_scale.numpy()))
-    decay = float(settings["soft_decay"])
-    best, stall, history, snapshots = math.inf, 0, [], []
-    max_epochs = int(settings["max_epochs"])
+    max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])
     if quick:
         max_epochs, patience = min(max_epochs, QUICK_ATTEMPT_EPOCHS), max(1, patience // 2)
-    epoch = 0
-    stopped = f"training.max_epochs = {max_epochs} was reached"
-    exact_terms: dict[str, float] = {}
-    rho_exact = -math.inf
-    bar = Progress(max_epochs, "train", unit="epoch", enabled=progress, stream=stream)
-    with bar:  # a bar on a terminal, a plain line every few seconds in a log
-        for epoch in range(1, max_epochs + 1):
-            soft = temperature * (decay ** epoch)
-            soft = soft if soft > 1e-3 else 0.0
+    # soft_temperature is relative to the workspace size: gaps between sub-formulas are
+    # metres apart, and log-sum-exp only mixes terms within a few temperatures of each other
+    run = _Run(net, objective, weights, learning_rate, patience,
+               soft_temperature * float(np.max(net.c_scale.numpy())), float(settings["soft_decay"]))
+    with Progress(max_epochs, "train", unit="epoch", enabled=progress, stream=stream) as bar:
+        stopped = run.epochs(max_epochs, bar)
+    if not run.stalled() or objective.rates_within_half_margin(net, run.exact_terms):
+        if run.stalled() and progress:
+            print(f"train: stopped with {_positive(run.exact_terms)} above the (1 - rate_margin) "
+                  "targets, within half the rate margin on a 10x finer grid: the verifier's "
+                  "checks decide", file=stream)
+        net, stopped = _certify(run, spec, case, max_epochs, progress, stream)
+    report = run.report(t0, before)
+    if not report.certification.get("passed"):  # no run of the checks, or the tube part short
+        error = NoTubeFoundError(no_tube_message(run.exact_terms, run.rho_exact, objective,
+                                                 report.epochs, stopped, net=net,
+                                                 certification=report.certification))
+        error.report = report  # type: ignore[attr-defined]
+        raise error
+    return net, report
+
+
+class _Run:
+    """The state of one training run (network, optimiser, history) across its rounds."""
+
+    def __init__(self, net: TubeNet, objective: TubeObjective, weights: dict[str, float],
+                 learning_rate: float, patience: int, temperature: float, decay: float) -> None:
+        self.net, self.objective, self.weights = net, objective, weights
+        self.opt = Adam(net.parameters(), lr=learning_rate)
+        # halve the step when the exact loss plateaus: hinges then settle at exactly zero
+        self.plateau = ReduceOnPlateau(self.opt, factor=0.5, patience=max(1, patience // 5),
+                                       threshold=1e-3)
+        self.patience, self.temperature, self.decay = patience, temperature, decay
+        self.epoch = 0
+        self.history: list[dict[str, float]] = []
+        self.snapshots: list[dict[str, Any]] = []
+        self.exact_terms: dict[str, float] = {}
+        self.rho_exact = -math.inf
+        self.certification: dict[str, Any] = {}
+        self.lr0 = learning_rate
+
+    def fresh_step(self) -> None:
+        """The first learning rate and a new plateau schedule, for a target that moved."""
+        self.opt.lr = self.lr0
+        self.plateau = ReduceOnPlateau(self.opt, factor=0.5, patience=max(1, self.patience // 5),
+                                       threshold=1e-3)
+
+    def stalled(self) -> bool:
+        """Whether a loss term is still positive."""
+        return any(v > 0 for v in self.exact_terms.values())
+
+    def epochs(self, count: int, bar: Progress, soft: bool = True) -> str:
+        """Up to ``count`` epochs (the smooth robustness first when ``soft``), until every hinge is
+        zero or the loss stops improving; why it stopped."""
+        objective, weights, net, opt = self.objective, self.weights, self.net, self.opt
+        best, stall, first = math.inf, 0, self.epoch
+        stopped = f"training.max_epochs = {count} was reached"
+        for epoch in range(first + 1, first + count + 1):
+            self.epoch = epoch
+            temp = self.temperature * (self.decay ** epoch) if soft else 0.0
+            temp = temp if temp > 1e-3 else 0.0
             opt.zero_grad(set_to_none=True)
-            terms, rho = objective.terms(net, soft)
+            terms, rho = objective.terms(net, temp)
             loss = sum(float(weights[k]) * v for k, v in terms.items())
-            if soft:
+            if temp:
                 # the exact loss decides when to stop; during the smooth phase check it only every
                 # few epochs, or when the smooth loss itself is already zero
                 if epoch % EXACT_EVERY and float(loss.detach()) > 0:
@@ -446,49 +569,118 @@ def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan
                     exact, rho_e = objective.terms(net, 0.0)
             else:
                 exact, rho_e = terms, rho
-            exact_terms = {k: float(v.detach()) for k, v in exact.items()}
-            rho_exact = float(rho_e.detach())
-            total = sum(float(weights[k]) * v for k, v in exact_terms.items())
-            history.append({"epoch": epoch, "loss": total, "robustness": rho_exact, **exact_terms})
-            if epoch % SNAPSHOT_EVERY < EXACT_EVERY and (not snapshots or snapshots[-1]["epoch"] < epoch - EXACT_EVERY):
-                snapshots.append(_snapshot(net, epoch))
-            bar.set(epoch, f"loss {total:.3g}, worst robustness {rho_exact:+.4f}")
+            self.exact_terms = {k: float(v.detach()) for k, v in exact.items()}
+            self.rho_exact = float(rho_e.detach())
+            total = sum(float(weights[k]) * v for k, v in self.exact_terms.items())
+            self.history.append({"epoch": epoch, "loss": total, "robustness": self.rho_exact,
+                                 **self.exact_terms})
+            if epoch % SNAPSHOT_EVERY < EXACT_EVERY and (
+                    not self.snapshots or self.snapshots[-1]["epoch"] < epoch - EXACT_EVERY):
+                self.snapshots.append(_snapshot(net, epoch))
+            bar.set(epoch - first, f"loss {total:.3g}, worst robustness {self.rho_exact:+.4f}")
             if total == 0.0:
                 break
-            if not soft:
-                plateau.step(total)
+            if not temp:
+                self.plateau.step(total)
             if total < best * (1 - 1e-3):
                 best, stall = total, 0
-            elif not soft:
+            elif not temp:
                 stall += 1
-                if stall >= patience:
+                if stall >= self.patience:
                     stopped = "the loss stopped improving"
                     break
             loss.backward()
             opt.step()
-        bar.set(epoch)
-    seconds = time.perf_counter() - t0
-    snapshots.append(_snapshot(net, epoch))
-    if before is not None:  # the quick attempt's epochs and log come first
-        offset = before.epochs
-        history = before.history + [{**h, "epoch": h["epoch"] + offset} for h in history]
-        snapshots = before.snapshots + [{**s, "epoch": s["epoch"] + offset} for s in snapshots]
-        epoch += offset
-    report = TrainReport(epoch, seconds, exact_terms, rho_exact, objective.eta_hat, lip, history,
-                         snapshots)
-    stalled = any(v > 0 for v in exact_terms.values())
-    if stalled and objective.rates_within_half_margin(net, exact_terms):
+        bar.set(self.epoch - first)
+        return stopped
+
+    def report(self, t0: float, before: TrainReport | None) -> TrainReport:
+        """The run's report (after the quick attempt's, when there was one)."""
+        history, snapshots, epoch = self.history, self.snapshots + [_snapshot(self.net, self.epoch)], \
+            self.epoch
+        if before is not None:  # the quick attempt's epochs and log come first
+            offset = before.epochs
+            history = before.history + [{**h, "epoch": h["epoch"] + offset} for h in history]
+            snapshots = before.snapshots + [{**s, "epoch": s["epoch"] + offset} for s in snapshots]
+            epoch += offset
+        return TrainReport(epoch, time.perf_counter() - t0, self.exact_terms, self.rho_exact,
+                           self.objective.eta_hat, self.objective.lipschitz, history, snapshots,
+                           self.certification)
+
+
+def _certify(run: _Run, spec: ir.Spec, case: CaseConfig, max_epochs: int, progress: bool,
+             stream: Any) -> tuple[TubeNet, str]:
+    """Run the verifier's checks on the trained tube (:mod:`pinstt.tube.certify`); while one
+    falls short, raise its training target by the shortfall and a margin and train on, for at
+    most ``training.certify_rounds`` rounds. Returns the tube to write and why training stopped;
+    ``run.certification`` records every round and whether the tube part ("passed") and the
+    tracking part ("tracking") hold. A tube whose tube part holds but whose tracking part still
+    falls short when the rounds run out is returned (verify reports the tracking part)."""
+    from pinstt.tube import certify
+
+    rounds = int(case.training.get("certify_rounds", 8))
+    log: list[dict[str, Any]] = []
+    run.certification = {"rounds": log, "passed": False, "tracking": None}
+    best: tuple[dict[str, torch.Tensor], str] | None = None  # a tube whose tube part holds
+    stopped = "the verifier's checks pass"
+    for k in range(rounds + 1):
+        verification, short = certify.candidate_checks(run.net, spec, case)
+        tube_ok = verification.passed and not certify.shortfalls(verification, "tube")
+        entry: dict[str, Any] = {"epoch": run.epoch, "tube_part": tube_ok,
+                                 "short": [{"check": s.name, "part": s.check.part,
+                                            "margin": s.check.margin, "by": s.amount}
+                                           for s in short]}
+        log.append(entry)
+        if tube_ok:
+            run.certification["passed"] = True
+            best = ({n: v.detach().clone() for n, v in run.net.state_dict().items()},
+                    "tracking" if certify.proof_applies(case) else "tube")
+        if not short:
+            run.certification["tracking"] = True if certify.proof_applies(case) else None
+            return run.net, stopped
+        movable = [(s, certify.target_of(s)) for s in short]
+        movable = [(s, t) for s, t in movable if t is not None]
+        if k == rounds or not movable:
+            why = (f"training.certify_rounds = {rounds} rounds were used" if movable else
+                   f"{short[0].name} has no training target")
+            return _after_rounds(run, best, short, why, progress, stream)
+        raised = []
+        for s, target in movable:
+            before, after = run.objective.move_target(run.net, target, certify.step(s, case))
+            raised.append({"check": s.name, "target": target, "from": before, "to": after})
+        entry["raised"] = raised
         if progress:
-            print(f"train: stopped with {_positive(exact_terms)} above the (1 - rate_margin) "
-                  "targets, within half the rate margin on a 10x finer grid: the verifier "
-                  "decides", file=stream)
-        return net, report
-    if stalled:
-        error = NoTubeFoundError(no_tube_message(exact_terms, rho_exact, objective, epoch,
-                                                 stopped))
-        error.report = report  # type: ignore[attr-defined]
-        raise error
-    return net, report
+            print(f"train: the verifier's check {short[0].describe()}; training on with "
+                  + ", ".join(f"{r['target']} target {r['from']:.6g} -> {r['to']:.6g}"
+                              for r in raised), file=stream)
+        run.fresh_step()
+        with Progress(max_epochs, "train", unit="epoch", enabled=progress, stream=stream) as bar:
+            stopped = run.epochs(max_epochs, bar, soft=False)
+        if run.stalled():
+            return _after_rounds(run, best, short, f"the raised targets were not met "
+                                 f"({_positive(run.exact_terms)} left; {stopped})", progress,
+                                 stream)
+    return run.net, stopped  # not reached
+
+
+def _after_rounds(run: _Run, best: tuple[dict[str, torch.Tensor], str] | None,
+                  short: list[Any], why: str, progress: bool, stream: Any) -> tuple[TubeNet, str]:
+    """The tube to write once the rounds end with a check short: the last one whose tube part
+    held (its tracking part then stays as verify will report it), else none (certification
+    'passed' stays False: no tube found)."""
+    run.certification["left"] = [s.describe() for s in short]
+    run.certification["why"] = why
+    if best is None:
+        return run.net, why
+    run.net.load_state_dict(best[0])
+    with torch.no_grad():  # the terms of the tube that is written (against the raised targets)
+        terms, rho = run.objective.terms(run.net, 0.0)
+    run.exact_terms, run.rho_exact = {k: float(v) for k, v in terms.items()}, float(rho)
+    run.certification["tracking"] = False
+    if progress:
+        print(f"train: the tube part is certified, the tracking part is not ({why}; "
+              f"{'; '.join(run.certification['left'])}); verify reports it", file=stream)
+    return run.net, why
 
 
 SNAPSHOT_EVERY = 50

@@ -79,8 +79,10 @@ def _proof_check(name: str, description: str, result: Any, lower: bool) -> Check
 
 
 def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
-                max_cells: int = 200_000) -> Verification:
-    """Run every check of the certificate for ``net`` against ``spec`` and ``case``."""
+                max_cells: int = 200_000, tracking: bool = True) -> Verification:
+    """Run every check of the certificate for ``net`` against ``spec`` and ``case``; with
+    ``tracking=False`` the tube part only (what ``pinstt train`` checks first, before the
+    tracking part with :func:`verify_tracking`)."""
     from pinstt.tube.sanity import check_network
     check_network(net, spec, f"tube checked against {case.path}")  # shape, horizon, finite weights: before any proof
     tube = case.tube
@@ -136,8 +138,11 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
         float(r[0]) - tol, dist0, float(r[0]) - tol - dist0, {"t": 0.0},
         {"x0": x0.tolist(), "c0": c[0].tolist(), "r0": float(r[0])}))
     checks.append(f32)
-    tracking, tracking_summary = _tracking(case, spec, params, x0, c[0], float(r[0]), dc[0],
-                                           float(dr[0]), l_c, l_r, f32_errors)
+    tracking_part: list[CheckResult] = []
+    tracking_summary: dict[str, Any] = {}
+    if tracking:
+        tracking_part, tracking_summary = _tracking(case, spec, params, x0, c[0], float(r[0]),
+                                                    dc[0], float(dr[0]), l_c, l_r, f32_errors)
 
     from pinstt.tube.falsify import falsify
 
@@ -150,8 +155,24 @@ def verify_tube(net: TubeNet, spec: ir.Spec, case: CaseConfig, *,
                          "no violation", not fals.violations, 0.0, slack, slack, {},
         fals.as_json()))
     paper = _paper_condition(spec, case, float(np.max(r)), spacing)
-    return Verification(checks + tracking, paper, tol, spacing, inflation, cells,
+    return Verification(checks + tracking_part, paper, tol, spacing, inflation, cells,
                         np.asarray(signal.lo), grid, tracking_summary)
+
+
+def verify_tracking(net: TubeNet, spec: ir.Spec, case: CaseConfig,
+                    tube_part: Verification) -> Verification:
+    """Add the tracking part to a tube-part-only :class:`Verification` of the same ``net``
+    (``verify_tube(..., tracking=False)``): the same checks ``verify_tube`` makes, on the float32
+    errors that the tube part proved."""
+    params = net_params(net)
+    f32 = next(c for c in tube_part.checks if c.name == "float32")
+    c, r, dc, dr = evaluate(params, tube_part.grid)  # as verify_tube evaluates it, to the bit
+    l_c, l_r = float(case.tube["L_c"]), float(case.tube["L_r"])
+    checks, summary = _tracking(case, spec, params, initial_state(spec, case), c[0], float(r[0]),
+                                dc[0], float(dr[0]), l_c, l_r,
+                                (f32.detail["cover"], f32.detail["rates"]))
+    tube_checks = [ch for ch in tube_part.checks if ch.part == "tube"]
+    return replace(tube_part, checks=tube_checks + checks, tracking=summary)
 
 
 def _float32_tolerance(params: Any, declared: float, horizon: float,
