@@ -307,3 +307,18 @@ def test_which_cases_start_from_the_plan() -> None:
     waypoints = {"system": {"model": "multi_agent"}, "training": {"warm_start": {"waypoints": []}}}
     assert not uses_plan(waypoints)
     assert not uses_plan({"system": {"model": "franka"}})
+
+
+def test_optional_plan_still_stops_on_a_proof_of_infeasibility(tmp_path: Path) -> None:
+    """``--optional`` covers "no plan found", never a proof: an unreachable task exits 3 (the
+    workflow stops before train), writes no plan.npz, and its log says why (never empty)."""
+    from pinstt.sim.mcap_log import read_topics
+
+    make_case(tmp_path, "signal x, y\nhorizon 4\nregion Far = ball([30, 0], 0.5)\nspec F[0,4] Far\n")
+    out, log = tmp_path / "plan.npz", tmp_path / "plan.mcap"
+    assert main(["plan", "--case", str(tmp_path / "task.yaml"), "-o", str(out), "--log", str(log),
+                 "--quiet", "--optional"]) == 3
+    assert not out.exists() and log.stat().st_size > 0
+    outcome = [m for _, m in read_topics(log, ["/plan/outcome"])["/plan/outcome"]]
+    assert outcome and outcome[0]["outcome"] == "infeasible"
+    assert "reachability bound" in outcome[0]["message"] and outcome[0]["solves"] == 0

@@ -22,7 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--optional", action="store_true",
                         help="when no plan is found (or the encoding cannot express the spec), "
                              "write a plan.npz that says so and exit 0: training then starts "
-                             "without a warm start (the workflow's default warm start)")
+                             "without a warm start (the workflow's default warm start); a "
+                             "task proven infeasible still exits 3")
 
 
 def _attempts(attempts: list[Any]) -> list[dict[str, Any]]:
@@ -31,11 +32,16 @@ def _attempts(attempts: list[Any]) -> list[dict[str, Any]]:
             for a in attempts]
 
 
-def write_plan_log(path: Path, meta: dict[str, Any], attempts: list[Any], result: Any = None) -> None:
-    """Every solve on /plan/attempt; the plan's path (time, position, velocity) on /plan/path."""
+def write_plan_log(path: Path, meta: dict[str, Any], attempts: list[Any], result: Any = None,
+                   outcome: str | None = None) -> None:
+    """Every solve on /plan/attempt; the plan's path (time, position, velocity) on /plan/path;
+    the outcome in words on /plan/outcome (also when no solve ran, e.g. a proof of
+    infeasibility before any), so the log is never empty."""
     from pinstt.sim.mcap_log import McapLog
 
     with McapLog(path, metadata=meta) as log:
+        log.write("/plan/outcome", 0.0, {"outcome": meta.get("outcome", ""),
+                                         "message": outcome or "", "solves": len(attempts)})
         for i, row in enumerate(_attempts(attempts)):
             log.write("/plan/attempt", float(i), row)
         if result is not None:
@@ -66,12 +72,13 @@ def run(args: argparse.Namespace) -> int:
         with bar:
             result = plan(spec, case, overrides=overrides, progress=lambda line: bar.update(1, line))
     except PinsttError as exc:
-        attempts = getattr(exc, "attempts", None)
-        if attempts is not None:
-            write_plan_log(log_path, make_meta("log", inputs, stage="plan", outcome="no plan"),
-                           attempts)
-        if not (args.optional and isinstance(exc, (PlanNotFoundError, InfeasibleError,
-                                                   ConfigError))):
+        attempts = getattr(exc, "attempts", None) or []
+        outcome = "infeasible" if isinstance(exc, InfeasibleError) else "no plan"
+        write_plan_log(log_path, make_meta("log", inputs, stage="plan", outcome=outcome),
+                       attempts, outcome=str(exc))
+        # a proof of infeasibility (exit 3) stops the workflow also where the plan is optional:
+        # training could only prove it again
+        if not (args.optional and isinstance(exc, (PlanNotFoundError, ConfigError))):
             raise
         from pinstt.plan.store import write_no_plan
 
@@ -88,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
                      attempts=_attempts(result.attempts))
     write_plan(args.output, result, meta)
     write_plan_log(log_path, make_meta("log", {"plan": args.output}, stage="plan",
-                                       outcome="planned"), result.attempts, result)
+                                       outcome="planned"), result.attempts, result,
+                   outcome=f"{result.segments} segments, robustness {result.robustness:+.4g}")
     print(f"{args.output}: {result.segments} segments in {result.seconds:.2f} s; robustness of "
           f"the sampled plan {result.robustness:+.4f} (floor {result.floor:.4g}, dt {result.dt:g} s);"
           f" peak |v| {result.peak_velocity.max():.3g} m/s (limit {result.vmax.max():.3g}), "

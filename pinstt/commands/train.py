@@ -40,6 +40,15 @@ def write_training_log(path: Path, report: TrainReport, meta: dict[str, Any]) ->
             log.write("/train/tube", snap["epoch"] * 1e-3, snap)
 
 
+def self_check_line(certification: dict[str, Any]) -> str:
+    """What training's own run of the verifier's checks found, in a few words."""
+    rounds = len(certification.get("rounds", []))
+    tracking = certification.get("tracking")
+    part = {True: "tube part and tracking part pass", False: "tube part passes, tracking part "
+            "does not", None: "tube part passes"}[tracking]
+    return f"the verifier's checks: {part} (run {rounds} time(s))"
+
+
 def check_grid(coll: Collocation, spec: Spec, case: CaseConfig, path: Path) -> None:
     """Refuse a collocation whose time grid is not this case's (spacing, horizon)."""
     spacing = float(case.tube["grid_spacing"])
@@ -66,15 +75,19 @@ def run(args: argparse.Namespace) -> int:
         stored, plan_meta = read_plan(args.plan)
         check_upstream(plan_meta, args.plan, inputs)
         inputs = {**inputs, "plan": args.plan}
+        plan_failed = stored is None
         if stored is None:  # 'pinstt plan --optional' found none: start without a warm start
             if case.training.get("warm_start") == "plan":
                 raise ArtifactError(f"{args.plan}: holds no plan (the planner found none) but "
                                     f"{case.path} asks for training.warm_start: plan")
             args.plan = None
+    else:
+        plan_failed = False
     log_path = args.log or args.output.with_suffix(".train.mcap")
     seed = int(case.training["seed"])
     try:
-        net, report = train(spec, case, coll, progress=not args.quiet, plan=args.plan)
+        net, report = train(spec, case, coll, progress=not args.quiet, plan=args.plan,
+                            plan_failed=plan_failed)
     except (InfeasibleError, NoTubeFoundError) as exc:
         report = getattr(exc, "report", None)
         if report is not None:  # the log of a failed run stays for review
@@ -86,10 +99,12 @@ def run(args: argparse.Namespace) -> int:
     meta = make_meta("tube", {**inputs, "collocation": args.collocation}, seed=seed,
                      epochs=report.epochs, train_seconds=round(report.seconds, 3),
                      robustness_lower_bound=report.robustness, eta_hat=report.eta_hat,
-                     robustness_mode=case.tube["robustness"], terms=report.terms)
+                     robustness_mode=case.tube["robustness"], terms=report.terms,
+                     self_check=report.certification)
     save_tube(args.output, net, meta)
     write_training_log(log_path, report, make_meta("log", {"tube": args.output}, seed=seed,
                                                     stage="train", outcome="trained"))
     print(f"{args.output}: trained in {report.epochs} epochs ({report.seconds:.2f} s); "
-          f"worst-case robustness lower bound {report.robustness:+.4f}", file=sys.stdout)
+          f"worst-case robustness lower bound {report.robustness:+.4f}; "
+          f"{self_check_line(report.certification)}", file=sys.stdout)
     return 0

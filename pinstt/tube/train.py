@@ -36,6 +36,7 @@ from pinstt.tube.network import TubeNet
 from pinstt.tube.optim import Adam, ReduceOnPlateau
 from pinstt.tube.reach import reach_upper_bound
 from pinstt.tube.task import initial_state, theorem_lipschitz  # noqa: F401 - re-exported
+from pinstt.tube.checks import _finite
 from pinstt.tube.soft import SoftTorchOps
 
 
@@ -426,7 +427,8 @@ def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, coll: Collocation) ->
 
 
 def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool = True,
-          stream: Any = None, plan: Any = None) -> tuple[TubeNet, TrainReport]:
+          stream: Any = None, plan: Any = None, plan_failed: bool = False
+          ) -> tuple[TubeNet, TrainReport]:
     """Train a tube for ``spec``. InfeasibleError only with a proof (the reachability bound,
     before training); NoTubeFoundError when training ends with a loss term still positive.
 
@@ -446,7 +448,8 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     t0 = time.perf_counter()  # the warm start counts as training time
     if quick_first:
         try:
-            return _attempt(spec, case, coll, warm, plan, progress, stream, t0, quick=True)
+            return _attempt(spec, case, coll, warm, plan, progress, stream, t0, quick=True,
+                            plan_failed=plan_failed)
         except NoTubeFoundError as exc:
             first = exc.report  # type: ignore[attr-defined]
             if progress:
@@ -454,7 +457,7 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
                       f"({_positive(first.terms)} left); starting again from the full fit",
                       file=stream)
     return _attempt(spec, case, coll, warm, plan, progress, stream, t0, quick=False,
-                    before=first if quick_first else None)
+                    before=first if quick_first else None, plan_failed=plan_failed)
 
 
 def _positive(terms: dict[str, float]) -> str:
@@ -469,7 +472,8 @@ QUICK_ATTEMPT_EPOCHS = 400
 
 def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan: Any,
              progress: bool, stream: Any, t0: float, *, quick: bool,
-             before: TrainReport | None = None) -> tuple[TubeNet, TrainReport]:
+             before: TrainReport | None = None, plan_failed: bool = False
+             ) -> tuple[TubeNet, TrainReport]:
     """One training run from a fresh network (seeded), after the warm start ``warm``, then the
     verifier's checks on it, training on with each short check's target raised until they pass
     (:func:`_certify`)."""
@@ -510,7 +514,8 @@ def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan
     if not report.certification.get("passed"):  # no run of the checks, or the tube part short
         error = NoTubeFoundError(no_tube_message(run.exact_terms, run.rho_exact, objective,
                                                  report.epochs, stopped, net=net,
-                                                 certification=report.certification))
+                                                 certification=report.certification, warm=warm,
+                                                 plan_failed=plan_failed))
         error.report = report  # type: ignore[attr-defined]
         raise error
     return net, report
@@ -628,8 +633,8 @@ def _certify(run: _Run, spec: ir.Spec, case: CaseConfig, max_epochs: int, progre
         tube_ok = verification.passed and not certify.shortfalls(verification, "tube")
         entry: dict[str, Any] = {"epoch": run.epoch, "tube_part": tube_ok,
                                  "short": [{"check": s.name, "part": s.check.part,
-                                            "margin": s.check.margin, "by": s.amount}
-                                           for s in short]}
+                                            "margin": _finite(s.check.margin),
+                                            "by": _finite(s.amount)} for s in short]}
         log.append(entry)
         if tube_ok:
             run.certification["passed"] = True
@@ -740,15 +745,45 @@ TERM_SETTINGS = {
 
 
 def no_tube_message(terms: dict[str, float], rho: float, obj: TubeObjective, epochs: int,
-                    stopped: str) -> str:
-    """The 'no tube found' message: each positive term, its target, the settings to change."""
+                    stopped: str, *, net: TubeNet | None = None,
+                    certification: dict[str, Any] | None = None, warm: Any = None,
+                    plan_failed: bool = False) -> str:
+    """The 'no tube found' message: each positive term, its target, the settings to change; the
+    verifier's check still short (when training's own run of it decided); where robustness is
+    worst and the speed the task needs, when robustness is what is short. The planner is
+    advised only where it was not tried."""
     positive = sorted((k for k, v in terms.items() if v > 0), key=lambda k: -terms[k])
     targets = term_targets(obj, terms, rho)
-    lines = [f"  {k} = {terms[k]:.3g}: {targets.get(k, 'positive')}; change {TERM_SETTINGS.get(k, '-')}"
+    settings = dict(TERM_SETTINGS)
+    if plan_failed or warm == "plan":
+        settings["robustness"] = settings["robustness"].replace("(plan or waypoints)",
+                                                                "(waypoints)")
+    lines = [f"  {k} = {terms[k]:.3g}: {targets.get(k, 'positive')}; change {settings.get(k, '-')}"
              for k in positive]
-    return ("no tube found: training ended after {} epochs ({}) with {} loss term(s) still "
-            "positive:\n{}\nThis is not a proof that the task is infeasible: the one proof pinstt "
-            "has, the reachability bound, does not exclude it. Change the settings named "
-            "above, or let training try longer (training.max_epochs, training.patience) or start "
-            "from a plan (training.warm_start: plan).").format(epochs, stopped, len(positive),
-                                                              "\n".join(lines))
+    left = (certification or {}).get("left")
+    if left:
+        head = (f"no tube found: after {epochs} epochs and {len(certification['rounds'])} run(s) "
+                f"of the verifier's checks ({certification.get('why')}), still short:\n"
+                + "\n".join(f"  {x}" for x in left)
+                + ("\nloss terms still positive against the raised targets:\n" if lines else ""))
+    else:
+        head = (f"no tube found: training ended after {epochs} epochs ({stopped}) with "
+                f"{len(positive)} loss term(s) still positive:\n")
+    why: list[str] = []
+    robustness_short = "robustness" in positive or any(
+        x.startswith(("stl ", "falsification ")) for x in left or [])
+    if net is not None and robustness_short:
+        from pinstt.tube.diagnose import speed_explanations, worst_part
+
+        why.append(worst_part(net, obj.spec, obj.case, obj.coll.t, obj.coll.spacing).describe())
+        why.extend(speed_explanations(obj.spec, obj.case, obj.speed_limit))
+    advice = "let training try longer (training.max_epochs, training.patience)"
+    if plan_failed:
+        advice += ("; the planner found no plan for this task, so a plan is no way out here: "
+                   "give training.warm_start waypoints")
+    elif warm is None:
+        advice += " or start from a plan (training.warm_start: plan)"
+    return (head + "\n".join(lines) + "".join(f"\n{w}" for w in why)
+            + "\nThis is not a proof that the task is infeasible: the one proof pinstt has, the "
+            "reachability bound, does not exclude it. Change the settings named above, or "
+            + advice + ".")
