@@ -85,6 +85,7 @@ SCHEMA: dict[str, Any] = _obj({
         "soft_temperature": _NONNEG,
         "soft_decay": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
         "quick_attempt": {"type": "boolean"},
+        "certify_rounds": _count(0, 1000),
         "weights": _obj({k: _NONNEG for k in ("radius", "robustness", "speed", "radius_rate",
                                                "start", "start_velocity", "tracking")}),
         # the string 'plan' (the planner's path) or timed waypoints; if/else, not oneOf, so that
@@ -125,7 +126,7 @@ DEFAULTS: dict[str, Any] = {
     # by whether training starts from a warm start (pinstt.derived.schedule)
     "training": {"optimizer": "adam",
                  "seed": 0, "threads": 1, "dtype": "float32",
-                 "soft_decay": 0.98, "quick_attempt": True,
+                 "soft_decay": 0.98, "quick_attempt": True, "certify_rounds": 8,
                  "weights": {"radius": 1.0, "robustness": 1.0, "speed": 1.0, "radius_rate": 1.0,
                              "start": 1.0}},
     "controller": {"psi": {"kind": "tanh_cubic", "gain": 5.0}, "law": "feedforward",

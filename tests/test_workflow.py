@@ -212,24 +212,36 @@ def test_dry_run_of_all_lists_every_job(tmp_path: Path) -> None:
 
 
 def test_infeasible_task_fails_with_a_message_and_no_tube(tmp_path: Path) -> None:
+    """The planner proves it first (the plan is only the default warm start here, yet a proof
+    stops the workflow with exit 3): train never runs, and the plan's log says why."""
     workdir = fresh_copy(tmp_path / "checkout")
     (workdir / "specs" / "far.stl").write_text(INFEASIBLE_SPEC)
     (workdir / "specs" / "far.yaml").write_text(INFEASIBLE_SETTINGS)
     run = snakemake(workdir, "artifacts/far/verified.onnx")
     assert run.returncode != 0
-    assert ("pinstt train: infeasible: specification cannot be achieved within the declared "
-            "limits (proof: the reachability bound)") in run.stdout
+    assert ("pinstt plan: infeasible: specification cannot be achieved within the declared "
+            "limits (proof: the reachability bound at system.velocity_limit)") in run.stdout
     assert "returned non-zero exit status 3" in run.stdout
-    assert "Error in rule train" in run.stdout
+    assert "Error in rule plan" in run.stdout and "rule train" not in run.stdout
     art = workdir / "artifacts" / "far"
-    assert (art / "collocation.npz").is_file()
+    assert not (art / "plan.npz").exists()
     assert not (art / "tube.npz").exists()
     assert not (art / "verified.onnx").exists()
     assert temporary_files(workdir / "artifacts") == []
     # the logs of the failed run stay for review (Snakemake deletes outputs, not logs)
-    assert "specification cannot be achieved" in (art / "logs" / "train.log").read_text()
-    from pinstt.sim.mcap_log import read_metadata
+    assert "specification cannot be achieved" in (art / "logs" / "plan.log").read_text()
+    from pinstt.sim.mcap_log import read_metadata, read_topics
 
+    assert read_metadata(art / "logs" / "plan.mcap")["outcome"] == "infeasible"
+    [(_, outcome)] = read_topics(art / "logs" / "plan.mcap")["/plan/outcome"]
+    assert "reachability bound" in outcome["message"]
+    # without the planner (a waypoint warm start), train proves it: exit 3 from train
+    (workdir / "specs" / "far.yaml").write_text(
+        INFEASIBLE_SETTINGS + "  warm_start: {waypoints: [{t: 0, at: [0, 0]}]}\n")
+    run = snakemake(workdir, "artifacts/far/verified.onnx")
+    assert ("pinstt train: infeasible: specification cannot be achieved within the declared "
+            "limits (proof: the reachability bound)") in run.stdout
+    assert "Error in rule train" in run.stdout and "returned non-zero exit status 3" in run.stdout
     assert read_metadata(art / "logs" / "train.mcap")["outcome"] == "infeasible"
 
 

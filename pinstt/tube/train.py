@@ -623,7 +623,7 @@ def _certify(run: _Run, spec: ir.Spec, case: CaseConfig, max_epochs: int, progre
     falls short when the rounds run out is returned (verify reports the tracking part)."""
     from pinstt.tube import certify
 
-    rounds = int(case.training.get("certify_rounds", 8))
+    rounds = int(case.training["certify_rounds"])
     log: list[dict[str, Any]] = []
     run.certification = {"rounds": log, "passed": False, "tracking": None}
     best: tuple[dict[str, torch.Tensor], str] | None = None  # a tube whose tube part holds

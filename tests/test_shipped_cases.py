@@ -1,0 +1,75 @@
+"""Every shipped case builds certified from nothing, as a user builds it, with the verdicts the
+README's shipped-cases table states.
+
+A fresh copy of the workflow (Snakefile, workflow/, config/, specs/) with no artifacts runs
+``snakemake --cores 2 artifacts/<case>/verified.onnx`` for every case of specs/ (a few minutes
+on 2 cores); then each certificate must have its tube part certified and the tracking verdict
+of the README's table (PROVEN, or not proven for the arm), and ``pinstt verify`` must agree.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from test_workflow import ROOT, fresh_copy, pinstt, snakemake
+
+pytestmark = pytest.mark.slow
+
+
+def shipped_cases() -> list[str]:
+    """Every case of specs/: a settings file with its spec beside it."""
+    return sorted(p.stem for p in (ROOT / "specs").glob("*.yaml")
+                  if (ROOT / "specs" / f"{p.stem}.stl").exists())
+
+
+def readme_verdicts() -> dict[str, bool]:
+    """{case: tracking proven} from the README's "Results of the shipped cases" table."""
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Results of the shipped cases", 1)[1].split("\n## ", 1)[0]
+    header, *rows = [line for line in section.splitlines() if line.startswith("| ")]
+    columns = [c.strip() for c in header.strip("|").split("|")]
+    case, tracking = columns.index("case"), columns.index("tracking")
+    verdicts = {}
+    for line in rows:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == len(columns):
+            verdicts[cells[case]] = cells[tracking].startswith("PROVEN")
+    return verdicts
+
+
+def test_the_readme_table_lists_every_shipped_case() -> None:
+    assert set(readme_verdicts()) == set(shipped_cases())
+    assert readme_verdicts()["franka"] is False  # the arm's tracking is not proven
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A fresh copy in which every shipped case's verified.onnx was built from nothing."""
+    workdir = fresh_copy(tmp_path_factory.mktemp("shipped") / "checkout")
+    assert not (workdir / "artifacts").exists()
+    run = snakemake(workdir, "--keep-going",
+                    *[f"artifacts/{case}/verified.onnx" for case in shipped_cases()],
+                    timeout=1500)
+    failed = re.findall(r"Error in rule (\w+):\n.*?wildcards: case=(\S+)", run.stdout, re.S)
+    assert run.returncode == 0, (f"failed: {failed}\n" + run.stdout[-6000:])
+    return workdir
+
+
+@pytest.mark.parametrize("case", shipped_cases())
+def test_shipped_case_is_certified_with_the_readme_verdict(built: Path, case: str) -> None:
+    art = built / "artifacts" / case
+    assert (art / "verified.onnx").is_file()
+    cert = json.loads((art / "certificate.json").read_text())
+    tube = [c for c in cert["checks"] if c["part"] == "tube"]
+    assert tube and all(c["passed"] for c in tube), [c["name"] for c in tube if not c["passed"]]
+    proven = bool((cert.get("tracking") or {}).get("proven"))
+    assert proven is readme_verdicts()[case], f"{case}: tracking proven = {proven}"
+    # an independent re-check in the same copy agrees (exit 0; --require-tracking where proven)
+    again = pinstt(built, "verify", "--case", f"specs/{case}.yaml", "--tube",
+                   f"artifacts/{case}/tube.npz", "-o", f"artifacts/{case}/again.json", "--quiet",
+                   *(["--require-tracking"] if proven else []))
+    assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
