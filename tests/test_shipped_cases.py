@@ -30,7 +30,9 @@ def readme_verdicts() -> dict[str, bool]:
     """{case: tracking proven} from the README's "Results of the shipped cases" table."""
     text = (ROOT / "README.md").read_text()
     section = text.split("## Results of the shipped cases", 1)[1].split("\n## ", 1)[0]
-    header, *rows = [line for line in section.splitlines() if line.startswith("| ")]
+    # a cell may hold an escaped pipe (\\|dv_r/dt\\|): not a column boundary
+    header, *rows = [line.replace("\\|", "¦") for line in section.splitlines()
+                     if line.startswith("| ")]
     columns = [c.strip() for c in header.strip("|").split("|")]
     case, tracking = columns.index("case"), columns.index("tracking")
     verdicts = {}

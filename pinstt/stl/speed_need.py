@@ -5,7 +5,8 @@ does (the whole ball must lie in a region, so the centre travels at least as far
 signal). Only what the formula forces is read: conjuncts (after the simplification of
 :func:`pinstt.tube.goals.training_goals`), ``G`` and ``F`` of region predicates:
 
-* ``F[a,b] A`` from x0: the distance from x0 to A within ``b`` s (plus enclosing offsets);
+* ``F[a,b] A`` (or ``phi U[a,b] A``) from x0: the distance from x0 to A within ``b`` s (plus
+  enclosing offsets);
 * ``F[a1,b1] A & F[a2,b2] B`` (one agent): A and B are visited at most
   ``max(b2 - a1, b1 - a2)`` s apart (less the stay of ``F[a,b] G[0,h] A``);
 * ``G[a,b] (F[0,w] A & F[0,w] B)`` with ``b - a >= w``: a round trip A -> B -> A within w s
@@ -155,8 +156,9 @@ def speed_needs(spec: ir.Spec, x0: np.ndarray) -> list[SpeedNeed]:
         parts = _conjuncts(f)
         visits = []
         for g in parts:
-            if isinstance(g, ir.Eventually):
-                for name, region, agent, shift, hold in _visits(g.arg):
+            if isinstance(g, (ir.Eventually, ir.Until)):  # until: its right operand, once
+                for name, region, agent, shift, hold in _visits(
+                        g.arg if isinstance(g, ir.Eventually) else g.rhs):
                     visits.append(_Visit(name, region, agent, g.interval.a + shift,
                                          g.interval.b + shift, hold))
             elif isinstance(g, ir.Always):
