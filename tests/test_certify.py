@@ -178,3 +178,23 @@ def test_agent_count_against_the_spec_is_checked_first(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"key 'system.agents' is 5 but the spec .* declares 6 "
                                           r"agent\(s\) \(a0, a1, a2, a3, a4, a5\)"):
         load_case_and_spec(tmp_path / "task.yaml")
+
+
+def test_checks_against_the_tolerance_keep_what_it_could_rise_by_elsewhere() -> None:
+    """The tolerance is 1.05 x the proven float32 bound, to three digits: a bound a last bit
+    higher on another machine can round it up a step, which stl and start must keep in hand."""
+    from types import SimpleNamespace
+
+    from pinstt.tube.checks import CheckResult
+
+    def verification(bound: float, stl_margin: float) -> SimpleNamespace:
+        f32 = CheckResult("float32", "", True, 0.0, bound, 0.0, {}, {"declared": 1e-3})
+        stl = CheckResult("stl", "", True, 0.0, 0.0, stl_margin)
+        return SimpleNamespace(checks=[f32, stl])
+
+    assert certify.tolerance_jump(verification(5e-4, 0.0)) == 0.0  # the declared one holds
+    edge = 1.0049999e-3 / 1.05  # 1.05 x bound rounds down to 1.00e-3, a hair more to 1.01e-3
+    assert certify.tolerance_jump(verification(edge, 0.0)) == pytest.approx(1e-5)
+    [short] = certify.shortfalls(verification(edge, 5e-6), "tube")
+    assert short.name == "stl" and short.amount == pytest.approx(1e-5 + 1e-6 - 5e-6)
+    assert certify.shortfalls(verification(edge, 2e-5), "tube") == []

@@ -59,20 +59,46 @@ class Shortfall:
         """'stl (tube part) proves +0.00179 against the required 0.00246 (short by 0.00067)'."""
         c = self.check
         return (f"{c.name} ({c.part} part) proves {c.proven:+.6g} against the required "
-                f"{c.required:.6g} (margin {c.margin:+.3g}; short by {self.amount:.3g} of the "
-                f"{ACCEPT_SLACK:g} train keeps to spare)")
+                f"{c.required:.6g} (margin {c.margin:+.3g}; short by {self.amount:.3g} of what "
+                "train keeps to spare)")
+
+
+#: checks whose requirement is the tolerance (the declared one, raised to the proven float32
+#: bound): they also keep what that tolerance could rise by on another machine
+TOLERANCE_CHECKS = frozenset({"stl", "start"})
+#: relative change of the proven float32 bound allowed for between machines
+BOUND_WOBBLE = 1e-6
+
+
+def tolerance_jump(v: Verification) -> float:
+    """How much the tolerance could rise if the proven float32 bound came out BOUND_WOBBLE
+    higher elsewhere: the verifier raises the declared tolerance to 1.05 times the bound,
+    rounded to three digits, a step that a last-bit change of the bound can cross."""
+    from pinstt.tube.verify import used_tolerance
+
+    f32 = next((c for c in v.checks if c.name == "float32"), None)
+    if f32 is None or not math.isfinite(f32.proven):
+        return 0.0
+    declared = float(f32.detail["declared"])
+    higher = used_tolerance(declared, f32.proven * (1.0 + BOUND_WOBBLE))
+    return max(0.0, higher - used_tolerance(declared, f32.proven))
 
 
 def shortfalls(v: Verification, part: str) -> list[Shortfall]:
-    """The checks of ``part`` that failed or keep less than ACCEPT_SLACK, worst first."""
+    """The checks of ``part`` that failed or keep less than ACCEPT_SLACK (and, for the checks
+    against the tolerance, what it could rise by: :func:`tolerance_jump`), worst first. The
+    float32 check itself needs only to pass: its tolerance follows the bound it proves."""
     out = []
+    jump = tolerance_jump(v)
     for c in v.checks:
         if c.part != part:
             continue
         margin = c.margin if isinstance(c.margin, float) else float(c.margin)
-        if c.passed and math.isfinite(margin) and margin >= ACCEPT_SLACK:
+        need = 0.0 if c.name == "float32" else ACCEPT_SLACK + (
+            jump if c.name in TOLERANCE_CHECKS else 0.0)
+        if c.passed and math.isfinite(margin) and margin >= need:
             continue
-        amount = ACCEPT_SLACK - margin if math.isfinite(margin) else math.inf
+        amount = need - margin if math.isfinite(margin) else math.inf
         out.append(Shortfall(c, max(amount, ACCEPT_SLACK)))
     return sorted(out, key=lambda s: -s.amount)
 

@@ -175,6 +175,12 @@ def verify_tracking(net: TubeNet, spec: ir.Spec, case: CaseConfig,
     return replace(tube_part, checks=tube_checks + checks, tracking=summary)
 
 
+def used_tolerance(declared: float, bound: float) -> float:
+    """The tolerance of the checks: the declared one, or 1.05 times the proven float32 bound
+    (three digits) when that is larger; inf for a bound that is not finite."""
+    return max(declared, float(f"{bound * 1.05:.2e}")) if math.isfinite(bound) else math.inf
+
+
 def _float32_tolerance(params: Any, declared: float, horizon: float,
                        spacing: float) -> tuple[float, CheckResult]:
     """The tolerance every check uses: the declared one, raised to the proven float32 error
@@ -185,7 +191,7 @@ def _float32_tolerance(params: Any, declared: float, horizon: float,
 
     bound = float32_error_bound(params, float32_cells(horizon, spacing))
     worst = bound.worst
-    used = max(declared, float(f"{worst * 1.05:.2e}")) if math.isfinite(worst) else math.inf
+    used = used_tolerance(declared, worst)
     return used, CheckResult(
         "float32", "the float32 ONNX model's error (||c32 - c|| + |r32 - r| and the rates) is "
                    "within the tolerance every other check uses (the declared "
