@@ -30,7 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def write_training_log(path: Path, report: TrainReport, meta: dict[str, Any]) -> None:
-    """Loss terms and worst robustness per epoch, tube snapshots, as an MCAP log."""
+    """Loss terms and worst robustness per epoch, tube snapshots, and each run of the verifier's
+    checks (what was short, which target moved), as an MCAP log."""
     from pinstt.sim.mcap_log import McapLog
 
     with McapLog(path, metadata=meta) as log:
@@ -38,6 +39,8 @@ def write_training_log(path: Path, report: TrainReport, meta: dict[str, Any]) ->
             log.write("/train/loss", row["epoch"] * 1e-3, row)
         for snap in report.snapshots:
             log.write("/train/tube", snap["epoch"] * 1e-3, snap)
+        for entry in report.certification.get("rounds", []):  # the verifier's checks, per run
+            log.write("/train/self_check", entry["epoch"] * 1e-3, entry)
 
 
 def self_check_line(certification: dict[str, Any]) -> str:
