@@ -45,11 +45,12 @@ def write_training_log(path: Path, report: TrainReport, meta: dict[str, Any]) ->
 
 def self_check_line(certification: dict[str, Any]) -> str:
     """What training's own run of the verifier's checks found, in a few words."""
-    rounds = len(certification.get("rounds", []))
+    rounds = certification.get("rounds", [])
     tracking = certification.get("tracking")
     part = {True: "tube part and tracking part pass", False: "tube part passes, tracking part "
             "does not", None: "tube part passes"}[tracking]
-    return f"the verifier's checks: {part} (run {rounds} time(s))"
+    seconds = sum(r.get("seconds", 0.0) for r in rounds)
+    return f"the verifier's checks: {part} (run {len(rounds)} time(s), {seconds:.2f} s)"
 
 
 def check_grid(coll: Collocation, spec: Spec, case: CaseConfig, path: Path) -> None:

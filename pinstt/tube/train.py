@@ -626,20 +626,21 @@ def _certify(run: _Run, spec: ir.Spec, case: CaseConfig, max_epochs: int, progre
     rounds = int(case.training["certify_rounds"])
     log: list[dict[str, Any]] = []
     run.certification = {"rounds": log, "passed": False, "tracking": None}
-    best: tuple[dict[str, torch.Tensor], str] | None = None  # a tube whose tube part holds
+    best: dict[str, torch.Tensor] | None = None  # the last tube whose tube part held
     stopped = "the verifier's checks pass"
     for k in range(rounds + 1):
+        started = time.perf_counter()
         verification, short = certify.candidate_checks(run.net, spec, case)
         tube_ok = verification.passed and not certify.shortfalls(verification, "tube")
         entry: dict[str, Any] = {"epoch": run.epoch, "tube_part": tube_ok,
+                                 "seconds": round(time.perf_counter() - started, 3),
                                  "short": [{"check": s.name, "part": s.check.part,
                                             "margin": _finite(s.check.margin),
                                             "by": _finite(s.amount)} for s in short]}
         log.append(entry)
         if tube_ok:
             run.certification["passed"] = True
-            best = ({n: v.detach().clone() for n, v in run.net.state_dict().items()},
-                    "tracking" if certify.proof_applies(case) else "tube")
+            best = {n: v.detach().clone() for n, v in run.net.state_dict().items()}
         if not short:
             run.certification["tracking"] = True if certify.proof_applies(case) else None
             return run.net, stopped
@@ -649,26 +650,31 @@ def _certify(run: _Run, spec: ir.Spec, case: CaseConfig, max_epochs: int, progre
             why = (f"training.certify_rounds = {rounds} rounds were used" if movable else
                    f"{short[0].name} has no training target")
             return _after_rounds(run, best, short, why, progress, stream)
-        raised = []
+        steps: dict[str, tuple[float, str]] = {}  # per target, the largest step asked
         for s, target in movable:
-            before, after = run.objective.move_target(run.net, target, certify.step(s, case))
-            raised.append({"check": s.name, "target": target, "from": before, "to": after})
+            steps[target] = max(steps.get(target, (0.0, "")), (certify.step(s, case), s.name))
+        raised = []
+        for target, (amount, name) in steps.items():
+            before, after = run.objective.move_target(run.net, target, amount)
+            raised.append({"check": name, "target": target, "from": before, "to": after})
         entry["raised"] = raised
         if progress:
-            print(f"train: the verifier's check {short[0].describe()}; training on with "
+            print("train: the verifier's check " + "; ".join(s.describe() for s in short)
+                  + "; training on with "
                   + ", ".join(f"{r['target']} target {r['from']:.6g} -> {r['to']:.6g}"
                               for r in raised), file=stream)
         run.fresh_step()
         with Progress(max_epochs, "train", unit="epoch", enabled=progress, stream=stream) as bar:
             stopped = run.epochs(max_epochs, bar, soft=False)
-        if run.stalled():
+        if run.stalled() and not run.objective.rates_within_half_margin(run.net,
+                                                                         run.exact_terms):
             return _after_rounds(run, best, short, f"the raised targets were not met "
                                  f"({_positive(run.exact_terms)} left; {stopped})", progress,
                                  stream)
     return run.net, stopped  # not reached
 
 
-def _after_rounds(run: _Run, best: tuple[dict[str, torch.Tensor], str] | None,
+def _after_rounds(run: _Run, best: dict[str, torch.Tensor] | None,
                   short: list[Any], why: str, progress: bool, stream: Any) -> tuple[TubeNet, str]:
     """The tube to write once the rounds end with a check short: the last one whose tube part
     held (its tracking part then stays as verify will report it), else none (certification
@@ -677,7 +683,7 @@ def _after_rounds(run: _Run, best: tuple[dict[str, torch.Tensor], str] | None,
     run.certification["why"] = why
     if best is None:
         return run.net, why
-    run.net.load_state_dict(best[0])
+    run.net.load_state_dict(best)
     with torch.no_grad():  # the terms of the tube that is written (against the raised targets)
         terms, rho = run.objective.terms(run.net, 0.0)
     run.exact_terms, run.rho_exact = {k: float(v) for k, v in terms.items()}, float(rho)
