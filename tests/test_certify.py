@@ -198,3 +198,29 @@ def test_checks_against_the_tolerance_keep_what_it_could_rise_by_elsewhere() -> 
     [short] = certify.shortfalls(verification(edge, 5e-6), "tube")
     assert short.name == "stl" and short.amount == pytest.approx(1e-5 + 1e-6 - 5e-6)
     assert certify.shortfalls(verification(edge, 2e-5), "tube") == []
+
+
+def test_design_prints_every_value_in_use_and_the_speed_the_task_needs(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Stated and derived values alike, each marked; the recurrence's round trip against L_c."""
+    import json
+    import re
+
+    from pinstt.cli import main
+
+    yaml = ("system: {model: double_integrator, velocity_limit: 1, acceleration_limit: 0.5, "
+            "initial_state: [0, 0]}\ntube: {L_c: 0.5}\n")
+    _case(tmp_path, RECURRENCE, yaml)
+    assert main(["design", "--case", str(tmp_path / "task.yaml")]) == 0
+    out = capsys.readouterr().out
+    for key, source in (("tube.L_c", "stated"), ("tube.L_r", "derived"),
+                        ("tube.grid_spacing", "derived"), ("tube.width", "derived"),
+                        ("tube.depth", "derived"), ("controller.p_v", "derived")):
+        assert re.search(rf"^  {re.escape(key)} .* {source} ", out, re.M), (key, out)
+    assert ("speed the task needs: going from A to B and back within 20 s (every window of "
+            "G[0,40] asks for both) needs at least 0.75 m/s (15 m in 20 s): MORE than what "
+            "training lets the centre move, (1 - rate_margin)·L_c = 0.45 m/s") in out
+    assert main(["design", "--case", str(tmp_path / "task.yaml"), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert {r["key"] for r in d["values"]} >= {"tube.L_c", "tube.L_r", "tube.grid_spacing"}
+    assert d["speed_needs"][0]["speed"] == pytest.approx(0.75)

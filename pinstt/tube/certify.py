@@ -26,9 +26,7 @@ if TYPE_CHECKING:
 #: margin a task needs
 ACCEPT_SLACK = 1e-6
 
-#: each failed check's training target: (target name of TubeObjective.move_target, units of the
-#: check's margin per unit of the target's), so that moving the target by the shortfall times the
-#: factor moves the check's margin by at least the shortfall
+#: each check's training target (a name of TubeObjective.move_target); float32 has none
 CHECK_TARGETS: dict[str, str] = {
     "stl": "robustness",
     "speed": "speed",
