@@ -97,7 +97,7 @@ def test_a_check_that_training_cannot_meet_is_no_tube_found_with_what_is_left(
     """A verifier no tube can satisfy: the rounds end, and the message says which check is still
     short and by how much (no tube is returned)."""
     spec, case, coll = _stlfrag2(tmp_path)
-    case.training["certify_rounds"] = 2
+    case.training.update(certify_rounds=2, patience=50)  # a stall ends soon
     real = verify_tube
 
     def impossible(net, spec, case, **kw):  # noqa: ANN001, ANN003, ANN202
@@ -224,3 +224,27 @@ def test_design_prints_every_value_in_use_and_the_speed_the_task_needs(
     d = json.loads(capsys.readouterr().out)
     assert {r["key"] for r in d["values"]} >= {"tube.L_c", "tube.L_r", "tube.grid_spacing"}
     assert d["speed_needs"][0]["speed"] == pytest.approx(0.75)
+
+
+def test_a_tracking_part_that_stays_short_leaves_the_certified_tube(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """When only the tracking part is still short after the rounds, the last tube whose tube
+    part held is written, marked tracking not proven (verify reports it), never 'no tube'."""
+    spec, case, coll = _stlfrag2(tmp_path)
+    case.training.update(certify_rounds=1, patience=50)  # a stall ends soon
+    real = verify_tracking
+
+    def never(net, spec, case, tube_part):  # noqa: ANN001, ANN202
+        v = real(net, spec, case, tube_part)
+        checks = [replace(c, margin=-1.0, passed=False) if c.name == "feas1" else c
+                  for c in v.checks]
+        return replace(v, checks=checks)
+
+    monkeypatch.setattr("pinstt.tube.verify.verify_tracking", never)
+    net, report = train(spec, case, coll, progress=False)
+    cert = report.certification
+    assert cert["passed"] is True and cert["tracking"] is False
+    assert all(r["short"][0]["check"] == "feas1" for r in cert["rounds"]) and cert["why"]
+    assert any("feas1 (tracking part)" in x for x in cert["left"])
+    assert cert["rounds"][0]["raised"][0]["target"] == "tracking_speed"
+    assert verify_tube(net.params(), spec, case).passed  # the tube written is certified
