@@ -5,7 +5,9 @@ of the tube inflated exactly as the verifier inflates it, or the paper's sampled
 the margin eta_hat = -L eps), L3 ``||dc/dt|| <= L_c``, L4 ``|dr/dt| <= L_r`` (analytic
 derivatives), and the start condition ``||x0 - c(0)|| <= r(0) - margin``. Early epochs use a
 smooth (log-sum-exp) robustness whose temperature decays to zero, so every part of the task
-pulls on the tube; training stops as soon as every hinge of the exact loss is zero. A task is
+pulls on the tube; training stops as soon as every hinge of the exact loss is zero. Then the
+verifier's own checks run on the tube (:mod:`pinstt.tube.certify`); while one falls short, its
+target is raised by the shortfall and training goes on (:func:`_certify`). A task is
 declared infeasible (InfeasibleError, exit 3) only with a proof, the reachability bound checked
 before training; a loss that stalls above zero is "no tube found" (NoTubeFoundError, exit 7),
 with each remaining term, the target it was held to and the settings to change.
