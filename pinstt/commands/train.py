@@ -89,6 +89,12 @@ def run(args: argparse.Namespace) -> int:
         plan_failed = False
     log_path = args.log or args.output.with_suffix(".train.mcap")
     seed = int(case.training["seed"])
+    if not args.quiet:  # what the settings left out, as training will use it
+        from pinstt.commands.design import derived_values
+
+        print("train: values in use: " + ", ".join(
+            f"{v['key']} = {v['value']}{' ' + v['unit'] if v['unit'] else ''} ({v['source']})"
+            for v in derived_values(case)), file=sys.stderr)
     try:
         net, report = train(spec, case, coll, progress=not args.quiet, plan=args.plan,
                             plan_failed=plan_failed)
