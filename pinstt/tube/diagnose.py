@@ -83,18 +83,29 @@ def speed_explanations(spec: ir.Spec, case: CaseConfig, speed_limit: float) -> l
             break
         lines.append(f"{need.describe()}; the tube's centre may move at most (1 - rate_margin)"
                      f"·L_c = {speed_limit:.3g} m/s (L_c = {l_c:g}): raise tube.L_c "
-                     + _robot_note(need, case) + ", or widen that time window")
+                     + _robot_note(need, case, spec) + ", or widen that time window")
     return lines
 
 
-def _robot_note(need: SpeedNeed, case: CaseConfig) -> str:
-    """What bounds L_c: the robot's velocity limit (and the funnel, for the tracking proof)."""
+def _robot_note(need: SpeedNeed, case: CaseConfig, spec: ir.Spec) -> str:
+    """What bounds L_c: the robot's velocity limit (the 2-norm of one agent's per-axis limits),
+    and the funnel, for the tracking proof."""
+    from pinstt.config import per_axis
+
     limit = case.system.get("velocity_limit")
     if limit is None:
         return "(stated for this robot)"
-    vmax = float(np.max(np.atleast_1d(np.asarray(limit, dtype=float))))
-    if need.speed > vmax * np.sqrt(max(1, np.atleast_1d(np.asarray(limit)).size)):
-        return (f"(but even the robot's velocity limit {limit} cannot reach {need.speed:.3g} m/s: "
-                "raise system.velocity_limit)")
-    return ("(its default is derived from system.velocity_limit less the funnel controller.p_v; "
-            "'pinstt design' prints both)")
+    layout = spec.layout
+    axes = np.asarray(per_axis(limit, layout.dim, "system.velocity_limit", case.path), float)
+    robot = float(np.max(np.linalg.norm(axes.reshape(layout.n_agents, layout.agent_dim), axis=1)))
+    if need.speed > robot:
+        return (f"(but even the robot's velocity limit, {robot:.3g} m/s over its axes, cannot "
+                f"reach {need.speed:.3g} m/s: raise system.velocity_limit)")
+    from pinstt.settings_file import read_yaml
+
+    raw = read_yaml(case.path)
+    stated = isinstance(raw, dict) and "L_c" in ((raw.get("tube") or {}))
+    return ("(stated in the settings; the tracking proof lets it go up to what "
+            "system.velocity_limit leaves after the funnel controller.p_v, see 'pinstt design')"
+            if stated else "(its default is derived from system.velocity_limit less the funnel "
+            "controller.p_v; 'pinstt design' prints both)")
