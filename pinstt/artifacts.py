@@ -195,12 +195,11 @@ def write_json(path: str | os.PathLike[str], obj: Any) -> None:
 
 def read_json(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
     """Read a JSON artifact of ``kind`` and check its embedded ``meta``."""
+    from pinstt.inputs import JSON_LIMIT, read_input, strip_bom
+
+    raw = read_input(path, f"{kind} artifact", limit=JSON_LIMIT)
     try:
-        data = json.loads(Path(path).read_bytes().decode("utf-8"))
-    except FileNotFoundError:
-        raise ArtifactError(f"{path}: no such artifact") from None
-    except IsADirectoryError:
-        raise ArtifactError(f"{path}: is a folder, expected a {kind} file") from None
+        data = json.loads(strip_bom(raw.decode("utf-8")))
     except UnicodeDecodeError as exc:
         raise ArtifactError(f"{path}: not a {kind} file (byte {exc.start} is not UTF-8 text)") \
             from None

@@ -268,7 +268,7 @@ def test_json_round_trip(tmp_path: Path) -> None:
 
 
 def test_read_json_missing(tmp_path: Path) -> None:
-    with pytest.raises(ArtifactError, match=r"certificate\.json: no such artifact"):
+    with pytest.raises(ArtifactError, match=r"certificate\.json: no such certificate artifact"):
         read_json(tmp_path / "certificate.json", "certificate")
 
 
