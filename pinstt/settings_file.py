@@ -103,8 +103,9 @@ def parse_yaml(text: str, where: str) -> Any:
     """The YAML document ``text`` (from ``where``: a file or an argument), duplicate keys,
     recursive aliases and alias expansion beyond ``MAX_NODES`` refused; every failure is a
     ConfigError naming ``where``."""
-    loader = _UniqueKeyLoader(strip_bom(text))
+    loader = None
     try:
+        loader = _UniqueKeyLoader(strip_bom(text))  # its reader refuses control characters
         node = loader.get_single_node()
         if node is None:
             return None
@@ -126,7 +127,8 @@ def parse_yaml(text: str, where: str) -> Any:
     except ValueError as exc:  # e.g. an integer of more than 4300 digits, a recursive alias
         raise ConfigError(f"{where}: not valid YAML ({str(exc).splitlines()[0][:200]})") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def read_yaml(path: Path) -> Any:
