@@ -301,3 +301,84 @@ def test_a_config_key_given_the_wrong_type_is_named(capsys: pytest.CaptureFixtur
         from pinstt.config import load_case
 
         load_case(path)
+
+
+@pytest.fixture(scope="module")
+def run_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real 2-D simulation log (two rollouts, two regions)."""
+    from _tubes import planar_tube
+
+    from pinstt.sim.closed_loop import write_simulation_log
+    from pinstt.sim.scenario import run_scenario
+
+    system = {"model": "double_integrator", "dim": 2, "velocity_limit": 0.15,
+              "acceleration_limit": 0.5, "initial_state": [0.5, 0.5]}
+    res = run_scenario(planar_tube(), system, {"p_v": 0.05, "q_v": 0.005, "mu_v": 0.5}, None,
+                       dt=0.05, rollouts=2, regions_for_scene={
+                           "S": {"shape": "ball", "center": [0.5, 0.5], "radius": 0.15},
+                           "O": {"shape": "box", "center": [1.5, 0.2], "half": [0.2, 0.1]}})
+    log, _ = write_simulation_log(res, tmp_path_factory.mktemp("log") / "run.mcap")
+    return Path(log)
+
+
+def _rewrite(source: Path, target: Path, meta_edit: dict | None = None,
+             message_edit: object = None) -> Path:
+    """A copy of the log ``source`` with metadata keys replaced and /state messages edited."""
+    from pinstt.sim.mcap_log import McapLog, read_metadata, read_topics
+
+    meta = {**read_metadata(source), **(meta_edit or {})}
+    topics = read_topics(source)
+    with McapLog(target, metadata=meta) as log:
+        for topic, messages in topics.items():
+            for k, (t, message) in enumerate(messages):
+                if topic == "/state" and message_edit is not None:
+                    message = message_edit(k, message)
+                log.write(topic, t, message)
+    return target
+
+
+@pytest.mark.parametrize("edit", [
+    {"signal_dim": "2"}, {"signal_dim": 0}, {"signal_dim": 10**9}, {"agents": 0},
+    {"agents": 10**9}, {"agents": 3}, {"regions": "O"}, {"regions": [1, 2]},
+    {"regions": [{"shape": "ball", "center": "here", "radius": 1}]},
+    {"regions": [{"shape": "box", "center": [0, 0], "half": [1]}]},
+    {"regions": [{"shape": "ball", "center": [0, 0], "radius": float("inf")}]},
+    {"regions": [{"shape": "ball", "center": [0, 0], "radius": 1, "color": "red"}]},
+    {"input_limit": {"a": 1}},
+], ids=lambda e: json.dumps(e, default=str)[:40])
+def test_plot_refuses_hostile_metadata(edit: dict, run_log: Path, tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    log = _rewrite(run_log, tmp_path / "hostile.mcap", meta_edit=edit)
+    refused(["plot", log, "-o", tmp_path / "fig"], capsys, log, "not a pinstt simulation log")
+    assert not (tmp_path / "fig").exists()
+
+
+@pytest.mark.parametrize("kind", ["ragged", "strings", "missing"])
+def test_plot_refuses_malformed_messages(kind: str, run_log: Path, tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    def edit(k: int, message: dict) -> dict:
+        if k != 3:
+            return message
+        if kind == "ragged":
+            return {**message, "x": [message["x"][0]]}  # one rollout fewer at one step
+        if kind == "strings":
+            return {**message, "v": "fast"}
+        return {key: v for key, v in message.items() if key != "x"}
+
+    log = _rewrite(run_log, tmp_path / "hostile.mcap", message_edit=edit)
+    refused(["plot", log, "-o", tmp_path / "fig"], capsys, log, "not a pinstt simulation log")
+
+
+def test_plot_still_draws_a_real_log(run_log: Path, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    log = _rewrite(run_log, tmp_path / "copy.mcap")
+    assert main(["plot", str(log), "-o", str(tmp_path / "fig")]) == 0, capsys.readouterr().err
+    assert len(list((tmp_path / "fig").glob("*.png"))) == 3
+
+
+def test_plot_refuses_an_output_that_is_a_file(run_log: Path, tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "fig"
+    blocker.write_text("keep me")
+    refused(["plot", run_log, "-o", blocker], capsys, blocker, "is a file")
+    assert blocker.read_text() == "keep me"
