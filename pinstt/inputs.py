@@ -140,8 +140,10 @@ def read_input(path: str | os.PathLike[str], what: str, *, limit: int = ARTIFACT
             raise _raise(error, path, f"the {what} is {_size(info.st_size)}, more than the "
                                       f"{_size(limit)} pinstt reads")
         chunks, total = [], 0
+        want = info.st_size + 1  # one read of the whole file: no second copy to join
         while True:  # a file that grows while read is still capped
-            block = os.read(fd, min(1 << 24, limit + 1 - total))
+            block = os.read(fd, max(1, min(want, limit + 1 - total)))
+            want = 1 << 24
             if not block:
                 break
             chunks.append(block)
@@ -149,7 +151,7 @@ def read_input(path: str | os.PathLike[str], what: str, *, limit: int = ARTIFACT
             if total > limit:
                 raise _raise(error, path, f"the {what} is more than the {_size(limit)} pinstt "
                                           "reads")
-        data = b"".join(chunks)
+        data = chunks[0] if len(chunks) == 1 else b"".join(chunks)
     except OSError as exc:
         raise _raise(error, path, f"cannot read the {what} ({exc.strerror})") from None
     finally:
@@ -218,6 +220,10 @@ def load_npz(data: bytes, path: str | os.PathLike[str], what: str, *,
         infos = archive.infolist()
         if len(infos) > MAX_MEMBERS:
             raise fail(f"not a {what} ({len(infos)} members, more than {MAX_MEMBERS})")
+        declared = sum(info.file_size for info in infos)  # refused before any is read
+        if declared > member_limit:
+            raise fail(f"the {what}'s members decompress to {_size(declared)}, more than the "
+                       f"{_size(member_limit)} pinstt reads")
         for info in infos:
             name = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
             shown = name[:60].encode("ascii", "backslashreplace").decode()
