@@ -78,7 +78,7 @@ def _write(d: Path) -> None:
 def _cases(d: Path) -> list[tuple[str, list[str]]]:
     """(label, argv) of every case."""
     return [
-        ("settings: shipped quadrotor.yaml (check only)", ["design", "--case", str(CASE)]),
+        ("settings: shipped quadrotor.yaml (pinstt design)", ["design", "--case", str(CASE)]),
         ("settings: YAML alias bomb, 10^9 values", ["design", "--case", str(d / "bomb.yaml")]),
         ("spec: /dev/zero", ["check", "/dev/zero"]),
         ("trajectory: NPZ header declaring 10^12 floats", ["robustness", str(SPEC),
