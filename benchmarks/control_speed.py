@@ -108,7 +108,7 @@ def main() -> None:
         if model_path is not None:
             from pinstt.tube.model import TubeModel
 
-            model = TubeModel(model_path, threads=1)
+            model = TubeModel(model_path, threads=1, uncertified=True)  # timing only
             t_end = float(model.t_final or 20.0)
 
             def ort_step(k: int) -> object:

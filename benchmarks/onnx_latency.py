@@ -49,7 +49,7 @@ def main() -> None:
             net = TubeNet(args.dim, t_final, 64, depth, "tanh", r_floor=0.05)
             path = Path(tmp) / f"tube_{depth}x64.onnx"
             export_onnx(net, path, {}, np.linspace(0.0, t_final, 101), 1e-5)
-            model = TubeModel(path, threads=args.threads)
+            model = TubeModel(path, threads=args.threads, uncertified=True)  # a random net
             sess = model._session  # raw session: the runtime's own cost, no numpy wrapping
             one = np.array([12.3], dtype=np.float32)
             many = np.linspace(0.0, t_final, batch, dtype=np.float32)

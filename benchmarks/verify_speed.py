@@ -58,7 +58,7 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "tube.onnx"
             export_onnx(net, path, {}, coll.t, tolerance=1e-4)
-            model = TubeModel(path)
+            model = TubeModel(path, uncertified=True)  # timing the evaluation only
             one = np.array([1.0], dtype=np.float32)
             for _ in range(50):  # warm-up
                 model.evaluate(one)
