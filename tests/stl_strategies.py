@@ -7,6 +7,7 @@ import math
 from hypothesis import strategies as st
 
 from pinstt.stl import ir
+from pinstt.stl.parser import MAX_HORIZON
 from pinstt.stl.printer import format_shape
 
 #: any finite float (the printer must round-trip all of them)
@@ -127,5 +128,5 @@ def specs(draw: st.DrawFn) -> ir.Spec:
     leaves = st.one_of(st.just(ir.TrueF()), st.just(ir.FalseF()), predicates(layout, regions))
     formula = draw(formulas(leaves))
     need = ir.formula_horizon(formula)
-    horizon = need + draw(st.floats(0.0, 10.0)) if need > 0 else draw(positive.filter(lambda h: h < 1e300))
+    horizon = need + draw(st.floats(0.0, 10.0)) if need > 0 else draw(positive.filter(lambda h: h < MAX_HORIZON / 10))
     return ir.Spec(layout, horizon, tuple(regions.items()), formula)

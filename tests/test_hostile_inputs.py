@@ -285,12 +285,21 @@ def test_an_interrupt_during_a_native_import_arrives_after_it(tmp_path: Path,
 
     if not hasattr(signal, "pthread_sigmask"):
         pytest.skip("signals cannot be held on this platform")
+    import threading
+
     (tmp_path / "slow_native.py").write_text(
-        "import os, signal\nos.kill(os.getpid(), signal.SIGINT)\nLOADED = True\n")
+        "import os, signal, time\nos.kill(os.getpid(), signal.SIGINT)\ntime.sleep(0.05)\n"
+        "LOADED = True\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delitem(sys.modules, "slow_native", raising=False)
-    with pytest.raises(KeyboardInterrupt):
-        import_held("slow_native")
+    done = threading.Event()  # another thread the system may hand the signal to (BLAS pools)
+    other = threading.Thread(target=done.wait, daemon=True)
+    other.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            import_held("slow_native")
+    finally:
+        done.set()
     assert sys.modules["slow_native"].LOADED
 
 
