@@ -85,7 +85,13 @@ def digest(path: str | os.PathLike[str], what: str = "input",
     scope when there were any, else of a fresh read (capped, regular files only)."""
     if _digests is not None and _key(path) in _digests:
         return _digests[_key(path)]
-    return hashlib.sha256(read_input(path, what, limit=LOG_LIMIT, error=error)).hexdigest()
+    hasher = hashlib.sha256()
+    for block in _blocks(Path(path), what, LOG_LIMIT, error, whole=False):  # streamed
+        hasher.update(block)
+    value = hasher.hexdigest()
+    if _digests is not None:
+        _digests[_key(path)] = value
+    return value
 
 
 def _size(value: float) -> str:
@@ -113,14 +119,11 @@ def _raise(kind: type[PinsttError], path: Path, message: str) -> PinsttError:
     return kind(f"{path}: {message}")
 
 
-def read_input(path: str | os.PathLike[str], what: str, *, limit: int = ARTIFACT_LIMIT,
-               error: type[PinsttError] = ArtifactError, missing: str = "") -> bytes:
-    """The bytes of the regular file ``path`` (a ``what``, e.g. "spec file"), at most ``limit``.
-
-    Refused with ``error`` naming the file: missing (``missing`` is appended as the hint), a
-    folder, a device, a FIFO or a socket, unreadable, or larger than ``limit`` bytes.
-    """
-    path = Path(path)
+def _blocks(path: Path, what: str, limit: int, error: type[PinsttError], missing: str = "",
+            whole: bool = True) -> Iterator[bytes]:
+    """The bytes of the regular file ``path`` in blocks of 16 MiB (with ``whole``, the first
+    one is the whole file, read in one call), refused with ``error`` when it is not a regular
+    file or more than ``limit``."""
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
     except FileNotFoundError:
@@ -139,23 +142,33 @@ def read_input(path: str | os.PathLike[str], what: str, *, limit: int = ARTIFACT
         if info.st_size > limit:
             raise _raise(error, path, f"the {what} is {_size(info.st_size)}, more than the "
                                       f"{_size(limit)} pinstt reads")
-        chunks, total = [], 0
-        want = info.st_size + 1  # one read of the whole file: no second copy to join
+        total, want = 0, info.st_size + 1 if whole else 1 << 24
         while True:  # a file that grows while read is still capped
             block = os.read(fd, max(1, min(want, limit + 1 - total)))
-            want = 1 << 24
             if not block:
-                break
-            chunks.append(block)
+                return
             total += len(block)
             if total > limit:
                 raise _raise(error, path, f"the {what} is more than the {_size(limit)} pinstt "
                                           "reads")
-        data = chunks[0] if len(chunks) == 1 else b"".join(chunks)
+            yield block
+            want = 1 << 24
     except OSError as exc:
         raise _raise(error, path, f"cannot read the {what} ({exc.strerror})") from None
     finally:
         os.close(fd)
+
+
+def read_input(path: str | os.PathLike[str], what: str, *, limit: int = ARTIFACT_LIMIT,
+               error: type[PinsttError] = ArtifactError, missing: str = "") -> bytes:
+    """The bytes of the regular file ``path`` (a ``what``, e.g. "spec file"), at most ``limit``.
+
+    Refused with ``error`` naming the file: missing (``missing`` is appended as the hint), a
+    folder, a device, a FIFO or a socket, unreadable, or larger than ``limit`` bytes.
+    """
+    path = Path(path)
+    chunks = list(_blocks(path, what, limit, error, missing))
+    data = chunks[0] if len(chunks) == 1 else b"".join(chunks)  # one read: no second copy
     _record(path, data, error, what)
     return data
 
