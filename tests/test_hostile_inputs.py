@@ -7,7 +7,6 @@ import json
 import os
 import signal
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -102,13 +101,29 @@ def test_a_file_over_its_cap_is_refused_from_its_size(tmp_path: Path,
     assert read == []
 
 
-def test_a_yaml_alias_bomb_is_refused_fast(capsys: pytest.CaptureFixture[str],
-                                           tmp_path: Path) -> None:
+def test_a_yaml_alias_bomb_is_refused_before_anything_is_built(
+        capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """10^9 values are counted over the ~100 nodes of the document, never constructed."""
+    from pinstt import settings_file
+
+    def never(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the document was constructed")
+
+    monkeypatch.setattr(settings_file._UniqueKeyLoader, "construct_document", never)
     bomb = CORPUS / "settings" / "alias-bomb.yaml"
-    start = time.process_time()
     refused(["sample", "--case", bomb, "-o", tmp_path / "c.npz"], capsys, bomb,
             "expands to more than")
-    assert time.process_time() - start < 20  # 10^9 leaves would take most of an hour
+
+
+def test_expansion_is_counted_without_expanding() -> None:
+    import yaml
+
+    from pinstt.settings_file import expanded_size
+
+    text = "a: &a [1, 2]\nb: &b [*a, *a, *a]\nc: [*b, *b]\n"
+    # 1 mapping + 3 keys + a (1 + 2) + b (1 + 3 * 3) + c (1 + 2 * 10) = 38
+    assert expanded_size(yaml.compose(text)) == 38
+    assert expanded_size(yaml.compose(text), limit=10) == 11  # stops past the limit
 
 
 def test_yaml_aliases_within_the_cap_still_load(tmp_path: Path) -> None:
