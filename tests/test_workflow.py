@@ -1,4 +1,4 @@
-"""The Snakemake workflow end to end, as a new user runs it (README, DESIGN.md §1–2).
+"""The Snakemake workflow end to end, as a new user runs it (README).
 
 Each test copies Snakefile, workflow/, config/ and specs/ into a temporary folder and runs
 ``snakemake --cores 2`` there in a subprocess. The quadrotor chain is built once per module
