@@ -28,7 +28,7 @@ from pinstt.baselines import ours  # noqa: E402
 from pinstt.errors import PinsttError  # noqa: E402
 
 CASES = ["quadrotor", "omnibot", "franka", "formation"]
-#: Paper Sec. 5 (DESIGN.md §8): offline s, online µs per step.
+#: Paper Sec. 5: offline s, online µs per step.
 PAPER = {"omnibot": (51.41, 3.17), "quadrotor": (5.284, 3.41), "franka": (60.0, 5.42),
          "formation": (59.5, 3.17)}
 

@@ -1,7 +1,7 @@
 """Robustness speed: pinstt vs rtamt's discrete-time offline monitor on long 2-D signals.
 
 The formula combines always-avoid, eventually-always-reach and a bounded until over the
-benchmark boxes of DESIGN.md §8; the signals are sampled at dt = 0.01 s. Each timing is the
+benchmark boxes of the paper's Sec. 6; the signals are sampled at dt = 0.01 s. Each timing is the
 median of ``--repeats`` runs; both monitors' values at t = 0 are compared. rtamt rows whose
 estimated time (from a probe run on a shorter signal) exceeds ``--budget`` seconds are skipped.
 

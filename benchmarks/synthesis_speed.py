@@ -1,6 +1,6 @@
 """Sample + train wall time per case, interval vs sampled robustness (issue: tube synthesis).
 
-For each case of DESIGN.md §8 that has settings in specs/, trains with ``--seeds`` seeds in
+For each case of the paper (Sec. 5, 6) that has settings in specs/, trains with ``--seeds`` seeds in
 both modes and prints the median time of successful runs beside the paper's offline time
 (GPU RTX 3080 Ti there; this machine's CPU here), plus how many sampled-mode tubes fail the
 sound interval check of the certificate (the STL check of `pinstt verify`).

@@ -1,4 +1,4 @@
-"""Predicate intervals over tube balls and the tube robustness (DESIGN.md §4).
+"""Predicate intervals over tube balls and the tube robustness.
 
 For a tube with centres ``c`` (..., N, K*n) and radii ``r`` (..., N, K) (one ball per agent),
 every predicate gets ``[lo, hi]`` containing ``h(x)`` for every ``x`` in the balls — exact for

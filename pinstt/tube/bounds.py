@@ -1,7 +1,7 @@
 """Continuous-time bounds of the tube network over time cells, and the bisection prover.
 
-For every time cell ``[t_lo, t_hi]`` we bound ``c, r, dc/dt, dr/dt`` for *all* t in the cell
-(DESIGN.md §6). Two sound enclosures are propagated through the network side by side and
+For every time cell ``[t_lo, t_hi]`` we bound ``c, r, dc/dt, dr/dt`` for *all* t in the cell.
+Two sound enclosures are propagated through the network side by side and
 intersected at every layer:
 
 * plain interval bound propagation (IBP) of the hidden state ``h`` and of its time derivative

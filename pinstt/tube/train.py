@@ -1,4 +1,4 @@
-"""Physics-informed training of the tube (paper Sec. 3.1, Algorithm 1; DESIGN.md §5).
+"""Physics-informed training of the tube (paper Sec. 3.1, Algorithm 1).
 
 Loss ``sum w_i L_i``: L1 radius >= r_d, L2 robustness >= delta (the sound interval robustness
 of the tube inflated exactly as the verifier inflates it, or the paper's sampled signals with

@@ -1,4 +1,4 @@
-"""The continuous-time certificate of a tube (DESIGN.md §6; paper Sec. 3.2 goes further).
+"""The continuous-time certificate of a tube (paper Sec. 3.2 goes further).
 
 Checks, each with what was required, what was proven, the margin and where it is worst:
 

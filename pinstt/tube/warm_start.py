@@ -1,4 +1,4 @@
-"""Warm start of the tube network: fit the centre to a declared path first (DESIGN.md §5).
+"""Warm start of the tube network: fit the centre to a declared path first.
 
 Tasks with long horizons, obstacles between the targets or premises that must be avoided
 (``G (A -> F B)``: every touch of A creates an obligation) have many local minima in which the
