@@ -5,8 +5,8 @@ Two algebras share :func:`evaluate`:
 * :class:`PointAlgebra` — robustness of sampled signals (Donzé–Maler, standard until with
   the half-open window ``[t, t1)`` of rtamt's discrete-time monitor);
 * :class:`IntervalAlgebra` — ``[lo, hi]`` bounds of the robustness of *every* signal in a tube
- ; with ``closed_until=True`` the lower end of ``until`` uses the closed window
-  ``[t, t1]``, which makes the grid evaluation sound for continuous time.
+  (with ``closed_until=True`` the lower end of ``until`` uses the closed window
+  ``[t, t1]``, which makes the grid evaluation sound for continuous time).
 
 Both run on numpy or torch (:mod:`pinstt.stl.backend`); values have time on the last axis.
 """
