@@ -1,6 +1,7 @@
 """pinstt: STL task specifications -> verified spatiotemporal tubes -> input-bounded control."""
 
-__version__ = "0.1.0"
+#: bumped whenever an artifact format changes (pinstt.artifacts.FORMAT_VERSIONS; CHANGELOG.md)
+__version__ = "0.2.0"
 
 from pinstt.errors import PinsttError  # noqa: E402
 

@@ -55,10 +55,20 @@ _HELP = {
 }
 
 
+def version_text() -> str:
+    """``pinstt X.Y.Z`` and the format version of each artifact kind this pinstt reads."""
+    from pinstt.artifacts import FORMAT_VERSIONS
+
+    formats = ", ".join(f"{kind} {version}" for kind, version in FORMAT_VERSIONS.items())
+    return f"pinstt {__version__}\nartifact formats: {formats}"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser, with each sub-command's arguments loaded lazily on demand."""
-    parser = argparse.ArgumentParser(prog="pinstt", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"pinstt {__version__}")
+    parser = argparse.ArgumentParser(prog="pinstt", description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=version_text(),
+                        help="print the version and the artifact formats it reads, then exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         sub.add_parser(name, help=_HELP[name], add_help=False)
