@@ -68,6 +68,22 @@ def sessions(path: Path) -> list[Session]:
     return found
 
 
+def python_blocks(path: Path) -> list[tuple[int, str]]:
+    """``(line, code)`` of every fenced ``python`` block in the markdown file ``path``."""
+    found: list[tuple[int, str]] = []
+    lines = path.read_text().splitlines()
+    i = 0
+    while i < len(lines):
+        if lines[i].strip() == "```python":
+            end = i + 1
+            while end < len(lines) and not lines[end].startswith("```"):
+                end += 1
+            found.append((i + 2, "\n".join(lines[i + 1:end])))
+            i = end
+        i += 1
+    return found
+
+
 def normalise(line: str) -> str:
     """A line with its measured numbers as ``N`` and its blank runs as one blank."""
     line = _COUNTED.sub("N", _NUMBER.sub("N", line))

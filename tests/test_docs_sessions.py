@@ -2,8 +2,9 @@
 
 Every quoted ``$ command`` runs in one scratch copy of the workflow (README first, then the
 docs in name order), so a later block may read what an earlier one built; a command quoted
-twice (after the same exit status) runs once. docs/benchmarks.md is left out: its tables are dated measurements, each with
-the command that made it."""
+twice (after the same exit status) runs once. Then each file's ``python`` blocks run there as
+one script (a later block may use an earlier one's names). docs/benchmarks.md is left out: its
+tables are dated measurements, each with the command that made it."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from _doc_blocks import Session, matches, normalise, sessions
+from _doc_blocks import Session, matches, normalise, python_blocks, sessions
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md"] + sorted(p for p in (ROOT / "docs").glob("*.md")
@@ -82,4 +83,14 @@ def test_every_quoted_session_prints_what_the_docs_show(tmp_path):
                 diff = "\n".join(difflib.unified_diff(
                     command.expected, output, "documented", "printed", lineterm=""))
                 failures.append(f"{session.where}: $ {command.text}\n{diff}")
+    for path in DOCS:
+        blocks = python_blocks(path)
+        if not blocks:
+            continue
+        script = "\n".join(f"# {path.name}:{line}\n{code}" for line, code in blocks)
+        done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                              timeout=300, env=dict(os.environ, OMP_NUM_THREADS="1"))
+        if done.returncode:
+            failures.append(f"{path.name}: its python blocks failed:\n{done.stdout[-3000:]}")
     assert not failures, "\n\n".join(failures)

@@ -52,3 +52,17 @@ def test_citation_and_license_ship_with_the_metadata():
     assert project["license"] == "MIT" and "LICENSE" in project["license-files"]
     assert "MIT License" in (ROOT / "LICENSE").read_text()
     assert project["requires-python"] and project["classifiers"] and project["authors"]
+
+
+def test_every_public_name_is_documented_and_importing_pinstt_stays_light():
+    """pinstt.__all__ is the API page's list; ``import pinstt`` loads no numpy or onnxruntime."""
+    api = (ROOT / "docs" / "api.md").read_text()
+    for name in pinstt.__all__:
+        if name != "__version__":
+            assert f"pinstt.{name}" in api, name
+            assert getattr(pinstt, name) is not None
+    code = ("import sys, pinstt; heavy = [m for m in ('numpy', 'onnxruntime', 'torch', "
+            "'matplotlib', 'snakemake') if m in sys.modules]; print(heavy)")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                         text=True).stdout.strip()
+    assert out == "[]"

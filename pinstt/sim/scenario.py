@@ -49,6 +49,15 @@ def make_plant(system_cfg: Mapping[str, Any], scenario_cfg: Mapping[str, Any] | 
     return build(system_cfg, scenario_cfg)
 
 
+def controller_for_case(case: Any, scenario: str | None = None) -> Any:
+    """The case's two-stage controller with its plant's limits (``case``: a loaded CaseConfig).
+
+    Call it with a :class:`~pinstt.systems.base.TubeSample` and a
+    :class:`~pinstt.systems.base.Measurement`; it returns the input within the input limit."""
+    scenario_cfg = case.scenarios.get(scenario) if scenario else None
+    return make_plant(case.system, scenario_cfg).make_controller(case.controller)
+
+
 def _raw_p_v(controller_cfg: Mapping[str, Any], dim: int) -> Any:
     """p_v as written: a scalar stays a scalar (the paper's feas1 arithmetic uses it as ||p_v||)."""
     value = controller_cfg.get("p_v")

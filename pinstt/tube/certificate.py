@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -79,8 +80,9 @@ def build_certificate(result: Verification, spec: ir.Spec, case: CaseConfig, met
     }
 
 
-def load_certificate(path: Path) -> dict[str, Any]:
+def load_certificate(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a certificate file; any unreadable, non-JSON or non-certificate file is refused."""
+    path = Path(path)
     data = read_input(path, "certificate", limit=MAX_BYTES,
                       missing="; run 'pinstt verify' first")
     try:

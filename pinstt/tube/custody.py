@@ -86,12 +86,15 @@ def rederive(net: "TubeNet | NetParams", spec: ir.Spec, case: CaseConfig, meta: 
 
 
 def graph_bytes(model: Any) -> bytes:
-    """The serialized ONNX model without its metadata (what computes the tube)."""
+    """The serialized ONNX model without its metadata and producer version (what computes the
+    tube: a model exported by another pinstt version that reads the same formats still
+    compares equal; the onnx format version in the metadata guards the layout)."""
     import onnx
 
     copy = onnx.ModelProto()
     copy.CopyFrom(model)
     del copy.metadata_props[:]
+    copy.producer_version = ""
     return copy.SerializeToString()
 
 
@@ -139,7 +142,7 @@ def check_onnx(path: Path, data: bytes, metadata: dict[str, str], case_path: Pat
     from pinstt.tube.sanity import check_network
 
     check_network(net, spec, str(path))
-    if graph_bytes(model) != _graph(net).SerializeToString():
+    if graph_bytes(model) != graph_bytes(_graph(net)):
         raise CertificateError(f"{path}: its graph (float32 weights) is not the export of the "
                                "certified weights it carries; the file was edited")
     fresh = rederive(net, spec, case, {}, "")
