@@ -3,7 +3,7 @@
     python benchmarks/compare_methods.py [--tasks stlcg-1 ...] [--save results.npz]
 
 Needs the four tubes (``snakemake --cores 1 artifacts/<task>/verified.onnx``) and the
-``compare`` extra (``pip install -e '.[compare]'``). Prints three tables: computation time
+``baselines`` extra (``pip install -e '.[baselines]'``). Prints three tables: computation time
 (offline + online, as the paper splits them), the maximum input per scenario, and the
 robustness / satisfaction of every closed loop (pinstt's semantics on the run at 0.01 s). The
 paper's figures (RTX 3080 Ti desktop; baselines from their authors' setups) stand beside ours.

@@ -128,6 +128,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PinsttError as exc:
         print(f"pinstt {argv[0]}: {exc}", file=sys.stderr)
         return exc.exit_code
+    except ModuleNotFoundError as exc:  # an optional package of an extra that is not installed
+        from pinstt.extras import missing_extra
+
+        error = missing_extra(exc)
+        if error is None:
+            raise
+        print(f"pinstt {argv[0]}: {error}", file=sys.stderr)
+        return error.exit_code
     except BrokenPipeError:  # output piped into `head` and closed early
         sys.stderr.close()
         return 0

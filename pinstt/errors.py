@@ -42,6 +42,12 @@ class ConfigError(PinsttError, ValueError):
     exit_code = 2
 
 
+class MissingExtraError(PinsttError):
+    """An optional package a stage needs is not installed (the message names the extra)."""
+
+    exit_code = 2
+
+
 class ArtifactError(PinsttError):
     """An artifact that is missing, corrupt, of an unknown format version or mismatched."""
 

@@ -97,3 +97,75 @@ def test_verify_and_simulate_rollouts_report_progress_in_a_log(built: Path, caps
     assert main(["simulate", "--case", f"specs/{CASE}.yaml", "--tube", f"{a}/verified.onnx",
                  "-o", "out/sim/q.mcap", "--rollouts", "3", "--quiet"]) == 0
     assert "steps (" not in capsys.readouterr().err
+
+
+#: run ``pinstt ARGV`` with the extras' packages made unimportable, print the exit code
+BLOCKED_PROBE = """
+import json, sys
+for name in %r:
+    sys.modules[name] = None  # import name now fails as if it were not installed
+from pinstt.cli import main
+code = main(sys.argv[1:])
+print(json.dumps({"code": code}))
+"""
+EXTRAS_BLOCKED = ("torch", "matplotlib", "snakemake", "highspy", "scipy", "pinocchio")
+
+
+def blocked(root: Path, argv: list[str]) -> tuple[int, str]:
+    """Exit code and stderr of ``pinstt ARGV`` in a fresh process without the extras."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    run = subprocess.run([sys.executable, "-c", BLOCKED_PROBE % (EXTRAS_BLOCKED,), *argv],
+                         cwd=root, env=env, capture_output=True, text=True, timeout=300)
+    return json.loads(run.stdout.strip().splitlines()[-1])["code"], run.stderr
+
+
+def test_the_core_install_runs_every_torch_free_stage(built: Path) -> None:
+    """check, robustness, design, sample, verify, export, simulate and inspect need no extra."""
+    a, case = f"artifacts/{CASE}", f"specs/{CASE}.yaml"
+    (built / "run.csv").write_text("t,x,y\n" + "".join(f"{k * 0.5},{-1 + 0.01 * k},-1\n"
+                                                      for k in range(61)))
+    for argv in (["check", f"specs/{CASE}.stl"],
+                 ["robustness", f"specs/{CASE}.stl", "run.csv"],
+                 ["design", "--case", case],
+                 ["sample", "--case", case, "-o", "core/collocation.npz"],
+                 ["verify", "--case", case, "--tube", f"{a}/tube.npz", "-o", "core/cert.json"],
+                 ["export", "--tube", f"{a}/tube.npz", "--certificate", f"{a}/certificate.json",
+                  "-o", "core/verified.onnx"],
+                 ["simulate", "--case", case, "--tube", f"{a}/verified.onnx",
+                  "-o", "core/sim/nominal.mcap"],
+                 ["inspect", f"{a}/verified.onnx"]):
+        code, err = blocked(built, argv)
+        assert code == 0, (argv, err)
+
+
+def test_a_stage_without_its_extra_names_the_extra_to_install(built: Path) -> None:
+    code, err = blocked(built, ["train", "--case", f"specs/{CASE}.yaml", "--collocation",
+                                f"artifacts/{CASE}/collocation.npz", "-o", "out/tube.npz"])
+    assert code == 2 and "pip install 'pinstt[train]'" in err and "Traceback" not in err, err
+    code, err = blocked(built, ["plot", f"artifacts/{CASE}/verified.onnx"])
+    assert code == 2 and "pip install 'pinstt[plot]'" in err and "Traceback" not in err, err
+
+
+def test_the_library_evaluates_a_verified_tube_with_the_controller_without_extras(
+        built: Path) -> None:
+    """A robot's process: TubeModel and the controller, with torch & co. unimportable."""
+    code = """
+import sys
+for name in %r:
+    sys.modules[name] = None
+import numpy as np
+import pinstt
+case = pinstt.load_case("specs/%s.yaml")
+tube = pinstt.TubeModel("artifacts/%s/verified.onnx", case="specs/%s.yaml")
+c, r, dc, dr = tube.evaluate(np.array([0.0]))
+x0 = np.asarray(case.system["initial_state"], dtype=float)[None, :]
+out = pinstt.controller_for_case(case)(
+    pinstt.TubeSample(t=0.0, c=c[0], r=float(r[0]), dc=dc[0], dr=float(dr[0])),
+    pinstt.Measurement(x=x0, v=np.zeros_like(x0)))
+assert tube.certified and np.all(np.isfinite(out.u))
+print("ok")
+""" % (EXTRAS_BLOCKED, CASE, CASE, CASE)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    run = subprocess.run([sys.executable, "-c", code], cwd=built, env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert run.stdout.strip() == "ok", run.stderr
