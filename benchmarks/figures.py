@@ -23,6 +23,7 @@ sys.path.insert(0, str(ROOT))
 
 from pinstt.sim.plot import plot_methods, plot_run  # noqa: E402
 from pinstt.sim.regions import region_primitives  # noqa: E402
+from pinstt.stl.roles import region_roles  # noqa: E402
 from pinstt.stl.parser import parse_file  # noqa: E402
 
 OUT = ROOT / "docs" / "figures"
@@ -42,7 +43,8 @@ def method_figures(results: Path) -> list[Path]:
     for task, items in runs.items():
         spec = parse_file(ROOT / "specs" / f"{task}.stl")
         items.sort(key=lambda r: SHOWN.index(r[0]))
-        paths.append(plot_methods(items, region_primitives(dict(spec.regions)),
+        regions = region_primitives(dict(spec.regions), region_roles(spec))
+        paths.append(plot_methods(items, regions,
                                   OUT / f"compare_{task}.png", f"{task}: every method, nominal",
                                   spec.layout.components))
     return paths

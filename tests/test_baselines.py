@@ -125,10 +125,12 @@ def test_stage_seconds_read_from_benchmark_files(tmp_path) -> None:  # noqa: ANN
 def test_plot_methods_writes_a_labelled_png(tmp_path) -> None:  # noqa: ANN001
     from pinstt.sim.plot import plot_methods
     from pinstt.sim.regions import region_primitives
+    from pinstt.stl.roles import region_roles
 
     spec = parse(AVOID)
     x = np.linspace([-0.3, -0.3], [0.3, 0.3], 50)
-    path = plot_methods([("a", x), ("b", x[::-1])], region_primitives(dict(spec.regions)),
+    regions = region_primitives(dict(spec.regions), region_roles(spec))
+    path = plot_methods([("a", x), ("b", x[::-1])], regions,
                         tmp_path / "m.png", "tiny", spec.layout.components)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

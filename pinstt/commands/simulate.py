@@ -84,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
                               lipschitz=(float(case.tube["L_c"]), float(case.tube["L_r"])),
                               progress=lambda done, total: bar.set(done))
     from pinstt.sim.guarantee import coverage, judge
+    from pinstt.stl.roles import region_roles
 
     tracking_proven = tube.certified and tube.tracking_proven
     reasons = coverage(case.system, case.scenarios[args.scenario], dt,
@@ -93,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(result.summary, dict):
         result.summary["certification"] = label
     mcap_path, summary_path = write_simulation_log(
-        result, args.output, inputs={"spec": case.spec_path, "case": case.path, "tube": args.tube},
+        result, args.output, roles=region_roles(spec),
+        inputs={"spec": case.spec_path, "case": case.path, "tube": args.tube},
         seed=case.scenarios[args.scenario].get("seed"),
         extra_meta={"scenario": args.scenario, "case": case.name, "certification": label,
                     "components": list(spec.layout.components),

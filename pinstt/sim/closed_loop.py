@@ -298,6 +298,7 @@ def _region_scene(prims: list[dict[str, Any]], height: float) -> list[dict[str, 
 
 def write_simulation_log(result: SimulationResult, path: str | os.PathLike[str], *,
                          regions: Mapping[str, Any] | None = None,
+                         roles: Mapping[str, str] | None = None,
                          inputs: Mapping[str, str | os.PathLike[str]] | None = None,
                          seed: int | None = None, log_rollouts: int = 10,
                          scene_hz: float = 10.0, extra_meta: Mapping[str, Any] | None = None
@@ -309,12 +310,13 @@ def write_simulation_log(result: SimulationResult, path: str | os.PathLike[str],
     gamma_v and e_v; ``/tube`` c, r, dc, dr; ``/margin`` every rollout's margin; ``/scene``
     (foxglove.SceneUpdate at ``scene_hz``): regions, tube balls, trajectory segments. Per-rollout
     arrays hold the first ``log_rollouts`` kept rollouts. ``regions`` ({name: shape}, default
-    ``result.regions``) and the run's limits go into the MCAP metadata, which ``plot_run`` reads.
+    ``result.regions``) with their ``roles`` ({name: role}, from the formula) and the run's limits
+    go into the MCAP metadata, which ``plot_run`` reads.
     ``inputs`` ({name: file}) are hashed into both metadata records.
     """
     path = Path(path)
     inputs = dict(inputs or {})
-    prims = region_primitives(regions if regions is not None else result.regions)
+    prims = region_primitives(regions if regions is not None else result.regions, roles)
     n_log = max(1, min(log_rollouts, result.v.shape[1]))
     groups, m = result.groups, result.x.shape[2]
     run = {"signal_dim": m, "input_dim": result.u.shape[2], "agents": groups,

@@ -20,13 +20,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Circle, Rectangle
+from matplotlib.patches import Circle, Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
 from pinstt.artifacts import atomic_path
 from pinstt.errors import ArtifactError
 from pinstt.sim.mcap_log import read_metadata, read_topics
+from pinstt.sim.regions import ROLE_COLORS, ROLE_LABELS, role_name
 
 _TOPICS = ("/state", "/control", "/funnel", "/tube", "/margin")
 #: trajectory colours, one per agent, apart from the regions' red, green, blue and orange
@@ -254,7 +255,7 @@ def _sphere_wire(ax: Any, centre: Sequence[float], radius: float, color: Any,
     uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 16), np.linspace(0, np.pi, 9))
     ax.plot_wireframe(centre[0] + radius * np.cos(uu) * np.sin(vv),
                       centre[1] + radius * np.sin(uu) * np.sin(vv),
-                      centre[2] + radius * np.cos(vv), color=color, alpha=alpha, linewidth=0.5)
+                      centre[2] + radius * np.cos(vv), color=color, alpha=alpha, linewidth=0.8)
 
 
 def _draw_regions_3d(ax: Any, regions: Sequence[dict[str, Any]],
@@ -303,7 +304,7 @@ def _draw_regions_xyt(ax: Any, regions: Sequence[dict[str, Any]], t_end: float) 
             py = centre[1] + np.array([-hy, -hy, hy, hy, -hy])
         else:
             continue
-        if prim.get("role") == "obstacle":
+        if role_name(prim) == "avoid":
             for tk in (0.0, t_end):
                 ax.plot(px, py, np.full_like(px, tk), color=color, alpha=0.6, linewidth=0.7)
             for i in range(0, len(px) - 1, max(1, (len(px) - 1) // 8)):
@@ -313,6 +314,31 @@ def _draw_regions_xyt(ax: Any, regions: Sequence[dict[str, Any]], t_end: float) 
         else:
             ax.plot(px, py, np.zeros_like(px), color=color, alpha=0.9, linewidth=1.0)
             ax.text(centre[0], centre[1], 0.0, prim["name"], fontsize=6, color="0.25")
+
+
+def _region_handles(regions: Sequence[dict[str, Any]]) -> list[Any]:
+    """Legend entries for the roles of the drawn regions (what the formula does with them)."""
+    present = {role_name(prim) for prim in regions}
+    return [Patch(color=ROLE_COLORS[role], label=ROLE_LABELS[role])
+            for role in ROLE_LABELS if role in present]
+
+
+def _run_title(run: RunLog) -> str:
+    """``<case>, scenario '<name>'`` (and the rollouts) for a figure's title, as far as known."""
+    case, scenario = run.meta.get("case"), run.meta.get("scenario")
+    words = [str(case)] if case else []
+    if scenario:
+        words.append(f"scenario '{scenario}'")
+    rollouts = int(run.meta.get("rollouts", 1))
+    if rollouts > 1:
+        words.append(f"{rollouts} rollouts")
+    return ", ".join(words)
+
+
+def _first_rollout(run: RunLog) -> str:
+    """How a panel that shows one rollout names it."""
+    return "first of %d rollouts" % int(run.meta["rollouts"]) if int(
+        run.meta.get("rollouts", 1)) > 1 else "the run"
 
 
 def _agent_color(run: RunLog, g: int) -> str:
@@ -359,7 +385,7 @@ def _spacetime(run: RunLog, path: Path) -> Path:
                         label=run.agent_label(g) if i == 0 else None)
         elif by_time:  # one agent in 3-D: time has no axis, so the colour gives it
             for k in snaps:
-                _sphere_wire(ax, cg[k, :3], run.agent_r[k, g], cmap(norm(run.t[k])), 0.35)
+                _sphere_wire(ax, cg[k, :3], run.agent_r[k, g], cmap(norm(run.t[k])), 0.7)
             every = max(1, len(run.t) // 3000)
             for i in range(xg.shape[1]):
                 pts = xg[::every, i, :3]
@@ -371,7 +397,7 @@ def _spacetime(run: RunLog, path: Path) -> Path:
             ax.plot([], [], color="0.3", linewidth=1.3, label="trajectory (colour: t)")
         else:  # several agents in 3-D: the colour names the agent
             for k in snaps:
-                _sphere_wire(ax, cg[k, :3], run.agent_r[k, g], col, 0.25)
+                _sphere_wire(ax, cg[k, :3], run.agent_r[k, g], col, 0.55)
             for i in range(xg.shape[1]):
                 ax.plot(xg[:, i, 0], xg[:, i, 1], xg[:, i, 2], color=col, linewidth=1.0,
                         label=run.agent_label(g) if i == 0 else None)
@@ -384,8 +410,8 @@ def _spacetime(run: RunLog, path: Path) -> Path:
         pad = 0.06 * float(np.max(hi - lo))
         _draw_regions_3d(ax, run.regions, (float(lo[2]) - pad, float(hi[2]) + pad))
         ax.set_aspect("equal")
-        ax.plot([], [], color=cmap(0.5) if by_time else _agent_color(run, 0), alpha=0.6,
-                linewidth=0.5, label=f"tube spheres at {len(snaps)} times")
+        ax.plot([], [], color=cmap(0.5) if by_time else _agent_color(run, 0), alpha=0.8,
+                linewidth=0.8, label=f"tube spheres at {len(snaps)} times")
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
         axis.set_major_locator(MaxNLocator(5))
     ax.tick_params(labelsize=8)
@@ -395,9 +421,11 @@ def _spacetime(run: RunLog, path: Path) -> Path:
     span = float(np.ptp(run.x[..., :min(run.block, 2)]))
     thin = ", too thin to see at this scale: see the top-down zoom" if (
         run.block == 2 and run.agent_r.max() < _THIN * span) else ", to scale"
-    ax.set_title(f"trajectory in the spatiotemporal tube\n({_radius_text(run)}{thin})",
-                 fontsize=10)
-    ax.legend(fontsize=7, loc="upper left")
+    head = _run_title(run)
+    ax.set_title(f"{head + ': ' if head else ''}trajectory in the spatiotemporal tube\n"
+                 f"({_radius_text(run)}{thin})", fontsize=10)
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + _region_handles(run.regions), fontsize=7, loc="upper left")
     return _save(fig, path)
 
 
@@ -496,8 +524,11 @@ def _topdown(run: RunLog, path: Path) -> Path:
         ax.indicate_inset_zoom(inset, edgecolor="0.3")
     ax.set_xlabel(f"{run.names[0]} [m]")
     ax.set_ylabel(f"{run.names[1]} [m]")
-    ax.set_title(f"top-down projection ({_radius_text(run)})", fontsize=10)
-    ax.legend(fontsize=7, loc=legend_at)
+    head = _run_title(run)
+    ax.set_title(f"{head + ': ' if head else ''}top-down projection\n({_radius_text(run)})",
+                 fontsize=10)
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + _region_handles(run.regions), fontsize=7, loc=legend_at)
     return _save(fig, path)
 
 
@@ -562,6 +593,8 @@ def _signals(run: RunLog, path: Path) -> Path:
     if run.arm:
         return _arm_signals(run, path)
     fig = Figure(figsize=(10, 7), layout="constrained")
+    if _run_title(run):
+        fig.suptitle(_run_title(run), fontsize=11)
     axes = fig.subplots(2, 2, sharex=True)
     first = 0  # the first logged rollout carries the per-axis curves
     names, inputs = run.signal_names(), run.input_names()
@@ -569,7 +602,7 @@ def _signals(run: RunLog, path: Path) -> Path:
     if run.velocity_limit.size and run.velocity_limit.size == run.v.shape[2]:
         _limit_lines(axes[0, 0], run.velocity_limit.max(),
                      f"limit ±{run.velocity_limit.max():g} m/s")
-    axes[0, 0].set_title("velocity (rollout 0) and its limit", fontsize=10)
+    axes[0, 0].set_title(f"velocity ({_first_rollout(run)}) and its limit", fontsize=10)
     axes[0, 0].set_ylabel("velocity [m/s]")
     _headroom(axes[0, 0], bottom=0.3)
     _legend(axes[0, 0], extra, ncol=4, loc="lower center")
@@ -577,7 +610,7 @@ def _signals(run: RunLog, path: Path) -> Path:
     for i, lim in enumerate(np.unique(run.input_limit)):
         _limit_lines(axes[0, 1], lim, f"bound ±{lim:g} {run.input_unit}",
                      ("--", "-.", ":")[i % 3])
-    axes[0, 1].set_title("input (rollout 0) and its bound", fontsize=10)
+    axes[0, 1].set_title(f"input ({_first_rollout(run)}) and its bound", fontsize=10)
     axes[0, 1].set_ylabel(f"input [{run.input_unit}]")
     _headroom(axes[0, 1], bottom=0.3)
     _legend(axes[0, 1], extra, ncol=4, loc="lower center")
@@ -607,6 +640,8 @@ def _arm_signals(run: RunLog, path: Path) -> Path:
     """The arm: end-effector x, y, z in the tube, the tube, joint speeds and torques against
     their per-joint limits, joint velocity error vs funnel, end-effector velocity."""
     fig = Figure(figsize=(10, 9.5), layout="constrained")
+    if _run_title(run):
+        fig.suptitle(_run_title(run), fontsize=11)
     axes = fig.subplots(3, 2, sharex=True)
     first = 0
     t = run.t
@@ -617,7 +652,7 @@ def _arm_signals(run: RunLog, path: Path) -> Path:
         ax.fill_between(t, cj - r, cj + r, color=colors[j], alpha=0.25, linewidth=0)
         ax.plot(t, run.x[:, first, j], color=colors[j], linewidth=0.9, label=n)
     ax.fill_between([], [], [], color="0.6", alpha=0.4, label="tube c ± r per axis")
-    ax.set_title("end-effector position (rollout 0) in the tube", fontsize=10)
+    ax.set_title(f"end-effector position ({_first_rollout(run)}) in the tube", fontsize=10)
     ax.set_ylabel("position [m]")
     _headroom(ax, top=0.25)
     _legend(ax, ncol=4, loc="upper center")
@@ -628,7 +663,7 @@ def _arm_signals(run: RunLog, path: Path) -> Path:
     if run.dq is not None:
         for j in range(run.dq.shape[2]):
             ax.plot(t, run.dq[:, first, j], color=colors[j], linewidth=0.8, label=f"q̇{j + 1}")
-        ax.set_title(f"joint speeds (rollout 0), max |q̇| = {np.abs(run.dq).max():.3g} rad/s",
+        ax.set_title(f"joint speeds ({_first_rollout(run)}), max |q̇| = {np.abs(run.dq).max():.3g} rad/s",
                      fontsize=10)
     else:
         ax.set_title("joint speeds: not in this log (older pinstt)", fontsize=10)
@@ -648,7 +683,7 @@ def _arm_signals(run: RunLog, path: Path) -> Path:
                  ("joint " if len(joints) == 1 else "joints ") + ", ".join(map(str, joints)))
         _limit_lines(ax, lim, f"±τ̄ = {lim:g}, {which}", styles[i % len(styles)])
     ratio = np.abs(run.u[:, first, :]) / run.input_limit
-    ax.set_title(f"joint torques (rollout 0), max |τ_i|/τ̄_i = {ratio.max():.2f}", fontsize=10)
+    ax.set_title(f"joint torques ({_first_rollout(run)}), max |τ_i|/τ̄_i = {ratio.max():.2f}", fontsize=10)
     ax.set_ylabel("torque [N·m]")
     _headroom(ax, bottom=0.35)
     _legend(ax, ncol=4, loc="lower center")
@@ -663,7 +698,7 @@ def _arm_signals(run: RunLog, path: Path) -> Path:
     ax = axes[2, 1]
     for j, n in enumerate(run.names):
         ax.plot(t, run.v[:, first, j], color=colors[j], linewidth=0.8, label=f"v_{n}")
-    ax.set_title("end-effector velocity (rollout 0)", fontsize=10)
+    ax.set_title(f"end-effector velocity ({_first_rollout(run)})", fontsize=10)
     ax.set_ylabel("velocity [m/s]")
     _headroom(ax, top=0.2)
     _legend(ax, ncol=3, loc="upper center")
@@ -711,6 +746,7 @@ def plot_methods(runs: Sequence[tuple[str, np.ndarray]], regions: Sequence[dict[
     ax.set_xlabel(f"{names[0]} [m]")
     ax.set_ylabel(f"{names[1]} [m]")
     ax.set_title(title)
-    ax.legend(fontsize=7, loc="upper left")
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + _region_handles(regions), fontsize=7, loc="upper left")
     ax.grid(alpha=0.3)
     return _save(fig, Path(path))

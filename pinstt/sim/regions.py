@@ -12,21 +12,22 @@ from typing import Any
 
 from pinstt.errors import ConfigError
 
-#: RGBA by role, guessed from the region's name when no colour is given.
-ROLE_COLORS = {"obstacle": (0.85, 0.2, 0.2, 0.45), "start": (0.2, 0.7, 0.3, 0.45),
-               "goal": (0.2, 0.4, 0.9, 0.45), "target": (0.95, 0.6, 0.1, 0.45)}
+#: RGBA by role (pinstt.stl.roles: what the formula does with the region)
+ROLE_COLORS = {"start": (0.2, 0.7, 0.3, 0.45), "target": (0.2, 0.4, 0.9, 0.45),
+               "condition": (0.95, 0.6, 0.1, 0.45), "avoid": (0.85, 0.2, 0.2, 0.45),
+               "unused": (0.6, 0.6, 0.6, 0.35)}
+#: legend text of each role
+ROLE_LABELS = {"start": "start (holds at t = 0)", "target": "target (reached or stayed in)",
+               "condition": "condition (left of ->)", "avoid": "avoided (under !)",
+               "unused": "not in the formula"}
+#: roles of logs written before roles came from the formula
+_OLD_ROLES = {"obstacle": "avoid", "goal": "target"}
 
 
-def role_of(name: str) -> str:
-    """obstacle / start / goal / target from conventional names (O, Obs, X; S; G, Goal; T1...)."""
-    low = name.lower()
-    if low.startswith(("o", "x", "unsafe", "avoid")) or "obs" in low:
-        return "obstacle"
-    if low.startswith(("s", "init")):
-        return "start"
-    if low.startswith(("goal", "g")):
-        return "goal"
-    return "target"
+def role_name(prim: Mapping[str, Any]) -> str:
+    """A primitive's role, reading the names of older logs as today's."""
+    role = str(prim.get("role", "unused"))
+    return _OLD_ROLES.get(role, role)
 
 
 def _primitive(name: str, shape: Any) -> list[dict[str, Any]]:
@@ -52,12 +53,16 @@ def _primitive(name: str, shape: Any) -> list[dict[str, Any]]:
     raise ConfigError(f"region {name!r}: cannot draw a {type(shape).__name__}")
 
 
-def region_primitives(regions: Mapping[str, Any] | None) -> list[dict[str, Any]]:
-    """``{name: shape}`` -> list of plain primitive dicts, each with ``name``, ``role``, ``color``."""
+def region_primitives(regions: Mapping[str, Any] | None,
+                      roles: Mapping[str, str] | None = None) -> list[dict[str, Any]]:
+    """``{name: shape}`` -> list of plain primitive dicts, each with ``name``, ``role``, ``color``.
+
+    ``roles`` ({name: role}, :func:`pinstt.stl.roles.region_roles`) says what the formula does
+    with each region; a region it does not name is drawn as ``unused``."""
     out = []
     for name, shape in (regions or {}).items():
         for prim in _primitive(str(name), shape):
-            prim.setdefault("role", role_of(str(name)))
-            prim.setdefault("color", list(ROLE_COLORS.get(prim["role"], ROLE_COLORS["target"])))
+            prim.setdefault("role", (roles or {}).get(str(name), "unused"))
+            prim.setdefault("color", list(ROLE_COLORS.get(role_name(prim), ROLE_COLORS["unused"])))
             out.append(prim)
     return out
