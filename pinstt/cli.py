@@ -20,6 +20,7 @@ from types import FrameType
 
 from pinstt import __version__
 from pinstt.errors import PinsttError
+from pinstt.suggest import did_you_mean
 
 #: sub-command -> module in pinstt.commands (imported only when that command runs).
 COMMANDS = {
@@ -63,10 +64,35 @@ def version_text() -> str:
     return f"pinstt {__version__}\nartifact formats: {formats}"
 
 
+#: the top-level help's closing text: a first session and what the exit codes mean
+EPILOG = """\
+examples:
+  pinstt check specs/door.stl                      parse and check a task
+  pinstt design --case specs/door.yaml             what the tracking proof asks, before training
+  snakemake --cores 2 artifacts/door/verified.onnx build and certify it (the workflow)
+  pinstt inspect artifacts/door/verified.onnx      what a tube was made from, and its certificate
+  pinstt COMMAND --help                            the arguments of one command
+
+exit codes:
+  0    ok
+  2    bad input (spec, settings, artifact, trajectory), an output that cannot be written,
+       or a missing optional package (the message names the extra to install)
+  3    task proven infeasible within the declared limits (the reachability bound)
+  4    certificate failed (verify, export, design)
+  5    a simulated run broke a proven guarantee
+  6    no plan found (time limit or infeasible encoding: no proof)
+  7    no tube found (training ended with a loss term positive: no proof)
+  130  interrupted (Ctrl-C); 143 terminated (SIGTERM)
+
+documentation: README.md and docs/ (docs/tutorial.md to start)"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser, with each sub-command's arguments loaded lazily on demand."""
-    parser = argparse.ArgumentParser(prog="pinstt", description=__doc__.splitlines()[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="pinstt", formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG,
+        description="Compile STL task specifications into verified spatiotemporal tubes and\n"
+                    "drive robots through them with an input-bounded controller.")
     parser.add_argument("--version", action="version", version=version_text(),
                         help="print the version and the artifact formats it reads, then exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -108,6 +134,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not argv:  # no command: the usage on stderr, as for any other missing argument
         build_parser().print_usage(sys.stderr)
         print("pinstt: error: a command is required (pinstt --help lists them)", file=sys.stderr)
+        return 2
+    if argv[0] not in COMMANDS and not argv[0].startswith("-"):
+        print(f"pinstt: unknown command {argv[0]!r}{did_you_mean(argv[0], COMMANDS)}\n"
+              f"commands: {', '.join(COMMANDS)} (pinstt --help)", file=sys.stderr)
         return 2
     if argv[0] not in COMMANDS:
         build_parser().parse_args(argv)

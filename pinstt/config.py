@@ -16,6 +16,7 @@ import jsonschema
 
 from pinstt.errors import ConfigError
 from pinstt.settings_file import check_numbers, read_yaml
+from pinstt.suggest import did_you_mean
 
 _NUM = {"type": "number"}
 _POS = {"type": "number", "exclusiveMinimum": 0}
@@ -184,6 +185,21 @@ def _key_path(err: jsonschema.ValidationError) -> str:
     return ".".join(str(p) for p in err.absolute_path) or "(top level)"
 
 
+def _messages(path: Path, err: jsonschema.ValidationError) -> list[str]:
+    """A schema error as a user reads it: an unknown key gets the closest known one."""
+    known = err.schema.get("properties") if isinstance(err.schema, dict) else None
+    if err.validator == "additionalProperties" and isinstance(err.instance, dict) and known:
+        where = ".".join(str(p) for p in err.absolute_path)
+        out = []
+        for key in sorted(set(err.instance) - set(known), key=str):
+            name = f"{where}.{key}" if where else str(key)
+            out.append(f"{path}: key '{name}' is not a setting{did_you_mean(str(key), known)} "
+                       f"(the settings {'of ' + repr(where) if where else 'at the top level'}: "
+                       f"{', '.join(sorted(known))})")
+        return out
+    return [f"{path}: key '{_key_path(err)}': {err.message}"]
+
+
 def load_case(path: str | Path, *, overrides: dict[str, Any] | None = None) -> CaseConfig:
     """Load and validate a case settings file; ``overrides`` (nested dict) win over the file."""
     path = Path(path)
@@ -196,7 +212,7 @@ def load_case(path: str | Path, *, overrides: dict[str, Any] | None = None) -> C
     errors = sorted(jsonschema.Draft202012Validator(SCHEMA).iter_errors(raw),
                     key=lambda e: list(map(str, e.absolute_path)))
     if errors:
-        lines = [f"{path}: key '{_key_path(e)}': {e.message}" for e in errors[:10]]
+        lines = [line for e in errors[:10] for line in _messages(path, e)]
         raise ConfigError("invalid case settings\n" + "\n".join(lines))
     data = _merge(DEFAULTS, raw)
     # sections a case states whole: its own scenario list, its own Psi (whose default gain

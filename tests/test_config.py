@@ -100,11 +100,13 @@ def test_every_section_refuses_unknown_keys() -> None:
 
 
 @pytest.mark.parametrize("text, key, words", [
-    (MINIMAL + "tubes: {}\n", "(top level)", "'tubes' was unexpected"),
-    (MINIMAL.replace("L_r: 0.5", "L_r: 0.5, L_cc: 2"), "tube", "'L_cc' was unexpected"),
-    (MINIMAL + "training: {max_epoch: 10}\n", "training", "'max_epoch' was unexpected"),
-    (MINIMAL + "controller: {psi: {kind: tanh, gian: 1}}\n", "controller.psi",
-     "'gian' was unexpected"),
+    (MINIMAL + "tubes: {}\n", "tubes", "is not a setting; did you mean 'tube'?"),
+    (MINIMAL.replace("L_r: 0.5", "L_r: 0.5, L_cc: 2"), "tube.L_cc", "did you mean 'L_c'?"),
+    (MINIMAL + "training: {max_epoch: 10}\n", "training.max_epoch",
+     "did you mean 'max_epochs'?"),
+    (MINIMAL + "controller: {psi: {kind: tanh, gian: 1}}\n", "controller.psi.gian",
+     "did you mean 'gain'?"),
+    (MINIMAL + "zzz: 1\n", "zzz", "is not a setting (the settings at the top level: "),
 ])
 def test_unknown_key(tmp_path: Path, text: str, key: str, words: str) -> None:
     path = write(tmp_path, text)
@@ -138,7 +140,7 @@ def test_wrong_type_or_range(tmp_path: Path, text: str, key: str, words: str) ->
 def test_several_errors_are_reported_together(tmp_path: Path) -> None:
     path = write(tmp_path, MINIMAL.replace("L_c: 1", "L_c: fast") + "extra: 1\n")
     message = error_of(path)
-    assert "key 'tube.L_c'" in message and "'extra' was unexpected" in message
+    assert "key 'tube.L_c'" in message and "key 'extra' is not a setting" in message
 
 
 @pytest.mark.parametrize("text, line", [

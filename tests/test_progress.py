@@ -53,8 +53,28 @@ def test_unknown_total_has_no_eta() -> None:
     log = io.StringIO()
     with Progress(None, "verify", unit="check", stream=log, every=0.0) as bar:
         bar.update(1, "tube speed ok")
-    assert log.getvalue().splitlines()[0].startswith("verify: 1 checks, ")
+    assert log.getvalue().splitlines()[0].startswith("verify: 1 check, ")
     assert "ETA" not in log.getvalue()
+
+
+def test_counts_are_in_the_right_number() -> None:
+    log = io.StringIO()
+    with Progress(None, "verify", unit="check", stream=log, every=0.0) as bar:
+        bar.update(1)
+        bar.update(1)
+    assert log.getvalue().splitlines()[1].startswith("verify: 2 checks, ")
+    assert Progress(1, "x", unit="rollout", enabled=False).line().startswith("x: 0/1 rollout (")
+
+
+def test_finishing_early_ends_full_and_prints_the_last_line_once() -> None:
+    log = io.StringIO()
+    with Progress(400, "train", unit="epoch", stream=log, every=0.0) as bar:
+        for epoch in range(1, 58):
+            bar.set(epoch, "loss 0")
+        bar.finish()
+    lines = log.getvalue().splitlines()
+    assert lines[-1].startswith("train: 57/57 epochs (100 %)")
+    assert len(lines) == len(set(lines))
 
 
 def test_disabled_prints_nothing() -> None:

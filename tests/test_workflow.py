@@ -264,8 +264,7 @@ def test_stage_errors_reach_the_snakemake_output(tmp_path: Path) -> None:
                     "artifacts/syntax/collocation.npz", "artifacts/yamlbug/collocation.npz")
     assert run.returncode != 0
     assert "pinstt sample: invalid case settings" in run.stdout
-    assert "specs/typo.yaml: key 'tube': Additional properties are not allowed ('Lr' was " \
-           "unexpected)" in run.stdout
+    assert "specs/typo.yaml: key 'tube.Lr' is not a setting; did you mean 'L_r'?" in run.stdout
     assert "specs/syntax.stl:3:23: error: unexpected end of file" in run.stdout, run.stdout[-3000:]
     assert re.search(r"pinstt sample: specs/yamlbug\.yaml:\d+:\d+: not valid YAML", run.stdout)
     assert run.stdout.count("returned non-zero exit status 2") == 3

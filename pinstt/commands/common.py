@@ -19,6 +19,20 @@ def add_case_argument(parser: argparse.ArgumentParser) -> None:
                         help="case settings file, e.g. specs/quadrotor.yaml")
 
 
+def add_output_argument(parser: argparse.ArgumentParser, what: str, default: str) -> None:
+    """``-o/--output``, optional: by default the workflow's path, ``default`` with ``<case>``
+    standing for the settings file's name (``specs/door.yaml``: ``artifacts/door/...``)."""
+    parser.add_argument("-o", "--output", type=Path,
+                        help=f"{what} (default: {default}, where the workflow puts it)")
+
+
+def conventional_output(args: argparse.Namespace, default: str) -> Path:
+    """``args.output``, or the workflow's path for the case of ``args.case``."""
+    if args.output is not None:
+        return args.output
+    return Path(default.replace("<case>", Path(args.case).stem))
+
+
 def load_case_and_spec(path: Path) -> tuple[CaseConfig, ir.Spec]:
     """The validated case settings (all that any later stage reads) and its parsed spec."""
     case = load_case(path)

@@ -29,7 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--case", required=True, type=Path, metavar="YAML",
                         help="case settings to re-verify against (required: the path the "
                              "certificate records is never opened unless you name it)")
-    parser.add_argument("-o", "--output", required=True, type=Path, help="verified.onnx")
+    parser.add_argument("-o", "--output", type=Path,
+                        help="verified.onnx to write (default: beside the certificate)")
     parser.add_argument("--log", type=Path, help="MCAP log of this run (default: beside the output)")
 
 
@@ -45,6 +46,8 @@ def tracking_metadata(cert: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.output is None:
+        args.output = args.certificate.parent / "verified.onnx"
     check_outputs(args.output, args.log)
     cert = load_certificate(args.certificate)
     if cert.get("passed") is not True:

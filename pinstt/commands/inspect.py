@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +13,9 @@ from pinstt.errors import ArtifactError
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of `pinstt inspect`."""
-    parser.add_argument("artifact", type=Path)
+    parser.add_argument("artifact", type=Path,
+                        help="an artifact: collocation.npz, plan.npz, tube.npz, "
+                             "certificate.json, verified.onnx, a simulation .json or an .mcap log")
     parser.add_argument("--inputs", type=Path, nargs="+", default=[], metavar="PATH",
                         help="files or folders whose recorded inputs may be opened, hashed and "
                              "followed (e.g. --inputs artifacts/quadrotor specs); paths an "
@@ -192,26 +195,99 @@ def verdicts(rows: list[dict[str, Any]]) -> list[str]:
     return out
 
 
+#: a float written with more digits than a person reads (0.07500000000000001)
+_LONG_FLOAT = re.compile(r"-?\d+\.\d{6,}(?:e[+-]?\d+)?")
+
+
+def short(value: Any, width: int = 90) -> str:
+    """A metadata value on one line: floats to 4 significant digits, long lists and mappings
+    summarised whole (never cut inside a number or a key)."""
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, (list, tuple)):
+        parts = [short(v, width) for v in value]
+        text = "[" + ", ".join(parts) + "]"
+        return text if len(text) <= width else f"[{len(parts)} items: {parts[0]}, ...]"
+    if isinstance(value, dict):
+        text = "{" + ", ".join(f"{k}: {short(v, width)}" for k, v in value.items()) + "}"
+        return text if len(text) <= width else "{" + ", ".join(map(str, value)) + "}"
+    return str(value)
+
+
+def _certificate_lines(path: Path) -> list[str]:
+    """The certificate's table of checks (as verify printed it), read within the caps."""
+    from pinstt.commands.tables import check_table
+    from pinstt.inputs import JSON_LIMIT, read_input
+
+    try:
+        cert = json.loads(read_input(path, "certificate", limit=JSON_LIMIT))
+        return check_table(cert.get("checks", []))
+    except Exception:  # noqa: BLE001 - a malformed certificate: the chain says what it could
+        return []
+
+
+def _onnx_lines(path: Path) -> list[str]:
+    """The model's inputs and outputs with their shapes."""
+    from pinstt.inputs import read_input
+
+    try:
+        import onnx
+
+        graph = onnx.load_model_from_string(read_input(path, "artifact")).graph
+
+        def sig(values: Any) -> str:
+            out = []
+            for v in values:
+                dims = [d.dim_param or str(d.dim_value) for d in v.type.tensor_type.shape.dim]
+                out.append(f"{v.name} [{', '.join(dims)}]")
+            return ", ".join(out)
+
+        return [f"inputs: {sig(graph.input)}; outputs: {sig(graph.output)} (float32)"]
+    except Exception:  # noqa: BLE001 - protobuf's DecodeError and others: reported above
+        return []
+
+
 def run(args: argparse.Namespace) -> int:
-    """Print the chain (indented text, or JSON with ``--json``); exit 2 on an unreadable file."""
+    """Print a summary (one line per artifact of the chain, the certificate's checks, the ONNX
+    signature), or the full record as JSON with ``--json``; exit 2 on an unreadable file."""
     rows = chain(args.artifact, named=list(args.inputs))
     if args.json:
         print(json.dumps(rows, indent=2, default=str))
         return 0
+    listed: set[tuple[str, str]] = set()
     for row in rows:
         pad = "  " * row["depth"]
+        if "meta" not in row:  # an input: listed once (the spec and settings feed every stage)
+            key = (row["path"], f"{row['sha256']} {row['status']}")
+            if key in listed:
+                continue
+            listed.add(key)
         if "meta" in row:
             m = row["meta"]
-            extra = {k: v for k, v in m.items() if k not in ("inputs", "kind", "format_version",
-                                                            "pinstt_version", "created", "seed")}
             print(f"{pad}{row['path']}: {m.get('kind')} v{m.get('format_version')} "
                   f"(pinstt {m.get('pinstt_version')}, {m.get('created')}, seed {m.get('seed')})")
-            for k, v in extra.items():
-                text = json.dumps(v, default=str)
-                print(f"{pad}  {k}: {text[:100]}")
+            if row["depth"] == 0:  # the artifact asked about: its own record, in short
+                extra = {k: v for k, v in m.items() if k not in (
+                    "inputs", "kind", "format_version", "pinstt_version", "created", "seed")}
+                for k, v in extra.items():
+                    print(f"{pad}  {k}: {short(v)}")
         else:
             print(f"{pad}<- {row['input']}: {row['path']} sha256 {row['sha256'][:12]}… "
                   f"({row['status']})")
+    shown = set()
+    for row in rows:
+        path = Path(row["path"])
+        if "meta" not in row or str(path) in shown:
+            continue
+        shown.add(str(path))
+        if row["meta"].get("kind") == "certificate":
+            print(f"{path}:")
+            for line in _certificate_lines(path):
+                print(f"  {line}")
+        elif path.suffix == ".onnx":
+            for line in _onnx_lines(path):
+                print(f"{path}: {line}")
     for line in verdicts(rows):
-        print(line)
+        print(_LONG_FLOAT.sub(lambda m: f"{float(m.group()):.4g}", line))
+    print("(pinstt inspect --json prints the full record)")
     return 0

@@ -7,13 +7,14 @@ from pathlib import Path
 from typing import Any
 
 from pinstt.artifacts import make_meta
-from pinstt.commands.common import add_case_argument, case_inputs, load_case_and_spec
+from pinstt.commands.common import (add_case_argument, add_output_argument, case_inputs,
+                                    conventional_output, load_case_and_spec)
 from pinstt.errors import ConfigError, InfeasibleError, PinsttError, PlanNotFoundError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_case_argument(parser)
-    parser.add_argument("-o", "--output", required=True, type=Path, help="plan.npz to write")
+    add_output_argument(parser, "plan.npz to write", "artifacts/<case>/plan.npz")
     parser.add_argument("--log", type=Path, help="MCAP log of this run (default: beside the output)")
     parser.add_argument("--time-limit", type=float, help="override plan.time_limit (s)")
     parser.add_argument("--segments", type=int, nargs="+", help="override plan.segments")
@@ -53,6 +54,7 @@ def write_plan_log(path: Path, meta: dict[str, Any], attempts: list[Any], result
 
 
 def run(args: argparse.Namespace) -> int:
+    args.output = conventional_output(args, "artifacts/<case>/plan.npz")
     from pinstt.plan.search import plan
     from pinstt.plan.store import write_plan
 
@@ -71,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with bar:
             result = plan(spec, case, overrides=overrides, progress=lambda line: bar.update(1, line))
+            bar.finish()  # a plan found before the last segment count: the search is complete
     except PinsttError as exc:
         attempts = getattr(exc, "attempts", None) or []
         outcome = "infeasible" if isinstance(exc, InfeasibleError) else "no plan"

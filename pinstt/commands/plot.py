@@ -7,7 +7,8 @@ from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("runs", nargs="+", type=Path, metavar="RUN.mcap")
+    parser.add_argument("runs", nargs="+", type=Path, metavar="RUN.mcap",
+                        help="simulation logs written by pinstt simulate (sim/<scenario>.mcap)")
     parser.add_argument("-o", "--output-dir", type=Path,
                         help="folder for the PNGs (default: <run>_figures beside each log)")
 

@@ -6,18 +6,20 @@ import argparse
 from pathlib import Path
 
 from pinstt.artifacts import make_meta
-from pinstt.commands.common import (add_case_argument, case_inputs, check_outputs,
-                                    load_case_and_spec, write_stage_log)
+from pinstt.commands.common import (add_case_argument, add_output_argument, case_inputs,
+                                    check_outputs, conventional_output, load_case_and_spec,
+                                    write_stage_log)
 from pinstt.tube.collocation import make_collocation, write_collocation
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_case_argument(parser)
-    parser.add_argument("-o", "--output", required=True, type=Path, help="collocation.npz to write")
+    add_output_argument(parser, "collocation.npz to write", "artifacts/<case>/collocation.npz")
     parser.add_argument("--log", type=Path, help="MCAP log of this run (default: beside the output)")
 
 
 def run(args: argparse.Namespace) -> int:
+    args.output = conventional_output(args, "artifacts/<case>/collocation.npz")
     case, spec = load_case_and_spec(args.case)
     check_outputs(args.output, args.log)
     coll = make_collocation(spec, case.tube, str(case.path))

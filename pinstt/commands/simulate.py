@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pinstt.commands.common import add_case_argument, check_outputs, load_case_and_spec
+from pinstt.commands.common import (add_case_argument, check_outputs, conventional_output,
+                                    load_case_and_spec)
 from pinstt.errors import ConfigError, GuaranteeViolation
 from pinstt.preflight import MAX_ROLLOUTS, MAX_SIM_STEPS
 from pinstt.stl.semantics import robustness
@@ -17,9 +18,12 @@ from pinstt.stl.semantics import robustness
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_case_argument(parser)
     parser.add_argument("--tube", required=True, type=Path, help="verified.onnx")
-    parser.add_argument("--scenario", default="nominal", help="a key of the case's scenarios:")
-    parser.add_argument("-o", "--output", required=True, type=Path,
-                        help="MCAP log to write; the summary goes beside it as .json")
+    parser.add_argument("--scenario", default="nominal",
+                        help="the scenario to run: a key of the settings' scenarios: section "
+                             "(default: nominal)")
+    parser.add_argument("-o", "--output", type=Path,
+                        help="MCAP log to write; the summary goes beside it as .json (default: "
+                             "artifacts/<case>/sim/<scenario>.mcap, where the workflow puts it)")
     parser.add_argument("--rollouts", type=int, help="Monte Carlo rollouts (default: simulation.rollouts)")
     parser.add_argument("--dt", type=float, help="control step in s (default: simulation.dt)")
     parser.add_argument("--quiet", action="store_true",
@@ -49,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
     from pinstt.sim.closed_loop import write_simulation_log
     from pinstt.sim.scenario import run_scenario
     from pinstt.tube.model import TubeModel
+
+    args.output = conventional_output(args, f"artifacts/<case>/sim/{args.scenario}.mcap")
 
     case, spec = load_case_and_spec(args.case)
     if args.scenario not in case.scenarios:
@@ -113,18 +119,20 @@ def run(args: argparse.Namespace) -> int:
 
 def format_summary(mcap_path: Path, scenario: str, s: dict) -> str:
     """A few lines a person reads: tube, input bound, task, timing (the JSON has the rest)."""
+    from pinstt.progress import plural
+
     stl, tube, inp, fun = s["stl"], s["tube"], s["input"], s["funnel"]
     step = s["timing"].get("single_rollout_step_us") or {}
     lines = [
-        f"{mcap_path}: scenario '{scenario}', {s['rollouts']} rollout(s), {s['steps']} steps "
-        f"of {s['dt']:g} s",
-        f"  tube:   {tube['exits']} exits, min margin r - ||x - c|| = {tube['min_margin']:.4g} m",
+        f"{mcap_path}: scenario '{scenario}', {plural(s['rollouts'], 'rollout')}, "
+        f"{plural(s['steps'], 'step')} of {s['dt']:g} s",
+        f"  tube:   {plural(tube['exits'], 'exit')}, min margin r - ||x - c|| = {tube['min_margin']:.4g} m",
         f"  input:  max |u_i|/ubar_i = {inp['max_abs_over_limit']:.3f}, "
-        f"{inp['violations']} violations",
+        f"{plural(inp['violations'], 'violation')}",
         f"  task:   {stl['satisfied_count']}/{s['rollouts']} satisfied, min robustness "
         f"{stl['min_robustness']:+.4g}",
         f"  funnel: max |e_v|/gamma_v = {fun['max_abs_e_v_over_gamma']:.3g} "
-        f"({fun['rollouts_outside']} rollout(s) left it)",
+        f"({plural(fun['rollouts_outside'], 'rollout')} left it)",
     ]
     if step:
         lines.append(f"  controller: {step['median']:.2f} us/step median, {step['p99']:.2f} p99")

@@ -9,7 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from pinstt.artifacts import make_meta
-from pinstt.commands.common import (add_case_argument, case_inputs, check_outputs, check_upstream,
+from pinstt.commands.common import (add_case_argument, add_output_argument, case_inputs,
+                                    check_outputs, check_upstream, conventional_output,
                                     load_case_and_spec)
 from pinstt.config import CaseConfig
 from pinstt.errors import ArtifactError, InfeasibleError, NoTubeFoundError
@@ -22,7 +23,7 @@ from pinstt.tube.train import TrainReport, train
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_case_argument(parser)
     parser.add_argument("--collocation", required=True, type=Path, help="collocation.npz")
-    parser.add_argument("-o", "--output", required=True, type=Path, help="tube.npz to write")
+    add_output_argument(parser, "tube.npz to write", "artifacts/<case>/tube.npz")
     parser.add_argument("--log", type=Path, help="MCAP training log (default: beside the output)")
     parser.add_argument("--seed", type=int, help="override training.seed")
     parser.add_argument("--plan", type=Path, help="plan.npz of 'pinstt plan' (for warm_start: plan)")
@@ -65,6 +66,7 @@ def check_grid(coll: Collocation, spec: Spec, case: CaseConfig, path: Path) -> N
 
 
 def run(args: argparse.Namespace) -> int:
+    args.output = conventional_output(args, "artifacts/<case>/tube.npz")
     case, spec = load_case_and_spec(args.case)
     check_outputs(args.output, args.log)
     if args.seed is not None:

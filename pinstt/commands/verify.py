@@ -7,8 +7,10 @@ import sys
 from pathlib import Path
 
 from pinstt.artifacts import make_meta, sha256_file, write_json
-from pinstt.commands.common import (add_case_argument, case_inputs, check_outputs, check_upstream,
+from pinstt.commands.common import (add_case_argument, add_output_argument, case_inputs,
+                                    check_outputs, check_upstream, conventional_output,
                                     load_case_and_spec)
+from pinstt.commands.tables import check_table
 from pinstt.errors import CertificateError
 from pinstt.progress import Progress
 from pinstt.tube.checks import watch_checks
@@ -20,7 +22,7 @@ from pinstt.tube.verify import Verification, verify_tube
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_case_argument(parser)
     parser.add_argument("--tube", required=True, type=Path, help="tube.npz")
-    parser.add_argument("-o", "--output", required=True, type=Path, help="certificate.json")
+    add_output_argument(parser, "certificate.json to write", "artifacts/<case>/certificate.json")
     parser.add_argument("--log", type=Path, help="MCAP verification log (default: beside output)")
     parser.add_argument("--quiet", action="store_true", help="no progress of the checks")
     parser.add_argument("--require-tracking", action="store_true",
@@ -30,10 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def summary(v: Verification) -> str:
     """One screen: each check with margin and pass/fail."""
-    lines = [f"{'part':<9} {'check':<18} {'required':>12} {'proven':>12} {'margin':>12}  result"]
-    for c in v.checks:
-        lines.append(f"{c.part:<9} {c.name:<18} {c.required:>12.5g} {c.proven:>12.5g} "
-                     f"{c.margin:>+12.4g}  {'ok' if c.passed else 'FAILED'}")
+    lines = check_table({"part": c.part, "name": c.name, "required": c.required,
+                         "proven": c.proven, "margin": c.margin, "passed": c.passed}
+                        for c in v.checks)
     lines.append(tracking_line(v))
     p = v.paper_condition
     lines.append(f"paper Thm 3.3 (eta_hat + L eps <= 0): {p['value']:+.4g} "
@@ -71,6 +72,7 @@ def write_verification_log(path: Path, v: Verification, meta: dict) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    args.output = conventional_output(args, "artifacts/<case>/certificate.json")
     case, spec = load_case_and_spec(args.case)
     check_outputs(args.output, args.log)
     net, tube_meta = load_tube(args.tube)

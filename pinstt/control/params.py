@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from pinstt.errors import ConfigError
+from pinstt.suggest import did_you_mean
 
 _MISSING = object()
 
@@ -74,5 +75,7 @@ def check_keys(cfg: Mapping[str, Any], allowed: set[str], where: str) -> None:
         raise ConfigError(f"{where}: expected a mapping, got {type(cfg).__name__}")
     unknown = set(cfg) - allowed
     if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {sorted(unknown)} "
+        first = sorted(unknown, key=str)[0]
+        raise ConfigError(f"{where}: unknown key(s) {sorted(unknown, key=str)}"
+                          f"{did_you_mean(str(first), allowed)} "
                           f"(allowed: {', '.join(sorted(allowed))})")

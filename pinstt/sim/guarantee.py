@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from pinstt.progress import plural
+
 
 def _per_axis(value: Any, dim: int) -> np.ndarray:
     """A scalar or list as (dim,) (a single agent's list is repeated)."""
@@ -51,13 +53,13 @@ def judge(summary: Mapping[str, Any], tracking_proven: bool, reasons: list[str])
     """The run's verdict: covered?, which guarantees broke (tube, input, funnel)."""
     broken = []
     if summary["tube"]["exits"]:
-        broken.append(f"left the tube in {summary['tube']['exits']} rollout(s) (min margin "
+        broken.append(f"left the tube in {plural(summary['tube']['exits'], 'rollout')} (min margin "
                       f"{summary['tube']['min_margin']:.4g} m)")
     if summary["input"]["violations"]:
-        broken.append(f"|u| > ubar at {summary['input']['violations']} step(s)")
+        broken.append(f"|u| > ubar at {plural(summary['input']['violations'], 'step')}")
     if summary["funnel"]["rollouts_outside"]:
-        broken.append(f"left the velocity funnel in {summary['funnel']['rollouts_outside']} "
-                      f"rollout(s) (max |e_v|/gamma_v {summary['funnel']['max_abs_e_v_over_gamma']:.3g})")
+        broken.append(f"left the velocity funnel in "
+                      f"{plural(summary['funnel']['rollouts_outside'], 'rollout')} (max |e_v|/gamma_v {summary['funnel']['max_abs_e_v_over_gamma']:.3g})")
     covered = tracking_proven and not reasons
     return {"tracking_proven": tracking_proven, "covered_by_proof": covered,
             "stress_test": bool(reasons), "outside_model_class": reasons, "broken": broken,

@@ -586,6 +586,7 @@ class _Run:
                 self.snapshots.append(_snapshot(net, epoch))
             bar.set(epoch - first, f"loss {total:.3g}, worst robustness {self.rho_exact:+.4f}")
             if total == 0.0:
+                bar.finish()  # converged before max_epochs: the bar ends full
                 break
             if not temp:
                 self.plateau.step(total)
