@@ -47,7 +47,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tests" / "cluster" / "run_slurm.sh"
-WORKFLOW_FILES = ("Snakefile", "workflow", "config", "specs", "profiles")
+WORKFLOW_FILES = ("workflow", "config", "specs", "profiles")
 PIPELINE = ("artifacts/quadrotor/verified.onnx", "artifacts/quadrotor/sim/nominal.mcap")
 LOCAL_CORES = 2
 TARGET_S = 2.0

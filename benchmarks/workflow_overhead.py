@@ -1,6 +1,6 @@
 """Snakemake's overhead on the quadrotor chain: wall time of the workflow vs. the stages' own.
 
-From a fresh copy of Snakefile, workflow/, config/ and specs/ (no artifacts, no .snakemake),
+From a fresh copy of workflow/, config/ and specs/ (no artifacts, no .snakemake),
 runs ``snakemake --cores 2 artifacts/quadrotor/verified.onnx``, reads each stage's time from
 the rules' ``benchmark:`` files (``artifacts/quadrotor/logs/<rule>.benchmark.tsv``, column
 ``s``: the job's wall time, Python start-up and imports included), and prints the stages, their
@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 from pinstt.baselines.ours import stage_seconds  # noqa: E402
 
-WORKFLOW_FILES = ("Snakefile", "workflow", "config", "specs")
+WORKFLOW_FILES = ("workflow", "config", "specs")
 #: the chain's stages in order; the first group runs side by side (--cores 2: sample and plan
 #: need nothing from each other), so the critical path takes its longest member
 STAGES = (("sample", "plan"), ("train",), ("verify",), ("export",))

@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md"] + sorted(p for p in (ROOT / "docs").glob("*.md")
                                      if p.name != "benchmarks.md")
 #: what the sessions may use: the workflow, the shipped cases and the examples
-COPIED = ["Snakefile", "workflow", "config", "specs", "examples"]
+COPIED = ["workflow", "config", "specs", "examples"]
 
 
 def _all_sessions() -> list[Session]:

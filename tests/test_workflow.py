@@ -1,6 +1,6 @@
 """The Snakemake workflow end to end, as a new user runs it (README).
 
-Each test copies Snakefile, workflow/, config/ and specs/ into a temporary folder and runs
+Each test copies workflow/, config/ and specs/ into a temporary folder and runs
 ``snakemake --cores 2`` there in a subprocess. The quadrotor chain is built once per module
 (about 10 s); the other tests use their own copies.
 """
@@ -21,7 +21,7 @@ import yaml
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
-WORKFLOW_FILES = ("Snakefile", "workflow", "config", "specs")
+WORKFLOW_FILES = ("workflow", "config", "specs")
 OFFLINE = ("sample", "train", "verify", "export")
 #: the quadrotor states no warm start: the workflow plans first (its default warm start)
 QUADROTOR = OFFLINE + ("plan",)
@@ -301,3 +301,20 @@ def test_a_case_warm_started_from_the_plan_plans_first(tmp_path: Path) -> None:
     assert job_counts(plain.stdout).get("plan") == 1 and "--optional" in plain.stdout
     waypoints = snakemake(workdir, "-n", "artifacts/omnibot/tube.npz")
     assert "plan" not in job_counts(waypoints.stdout)
+
+
+def test_the_test_configuration_builds_every_rule(tmp_path: Path) -> None:
+    """``snakemake --directory .test``: the catalog's test layout (config and cases of its own)
+    runs the whole chain, figures included, outside the repository's own config/ and specs/."""
+    shutil.copytree(ROOT / "workflow", tmp_path / "workflow")
+    shutil.copytree(ROOT / ".test", tmp_path / ".test",
+                    ignore=shutil.ignore_patterns("artifacts", ".snakemake"))
+    run = snakemake(tmp_path, "--directory", ".test")
+    assert run.returncode == 0, run.stdout[-3000:]
+    out = tmp_path / ".test" / "artifacts"
+    (case,) = [p.name for p in out.iterdir()]
+    for name in ("plan.npz", "tube.npz", "certificate.json", "verified.onnx", "sim/nominal.mcap"):
+        assert (out / case / name).is_file(), name
+    figures = sorted(p.name for p in (out / case / "figures" / "nominal").glob("*.png"))
+    assert figures == ["nominal_signals.png", "nominal_spacetime.png", "nominal_topdown.png"]
+    assert not (tmp_path / "artifacts").exists()

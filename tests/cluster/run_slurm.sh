@@ -169,7 +169,7 @@ log "cluster up: $(sinfo -h -o '%P %D %T %c CPUs %m MB')"
 # the workflow, on a copy (the checkout's artifacts/ stay untouched); jobs import this checkout's
 # pinstt (PYTHONPATH reaches them through sbatch --export=ALL, as a login shell's would)
 cd "$REPO"
-cp -r Snakefile workflow config specs profiles "$STATE/work/"
+cp -r workflow config specs profiles "$STATE/work/"
 cd "$STATE/work"
 export PYTHONPATH="$REPO${PYTHONPATH:+:$PYTHONPATH}"
 if [ $# -eq 0 ]; then
