@@ -23,8 +23,8 @@ sys.path.insert(0, str(ROOT))
 
 from pinstt.sim.plot import plot_methods, plot_run  # noqa: E402
 from pinstt.sim.regions import region_primitives  # noqa: E402
-from pinstt.stl.roles import region_roles  # noqa: E402
 from pinstt.stl.parser import parse_file  # noqa: E402
+from pinstt.stl.roles import region_roles  # noqa: E402
 
 OUT = ROOT / "docs" / "figures"
 SHOWN = ("PINSTT (ours)", "MILP + PD", "MPC", "CBF-QP", "PPC", "STT (SMT, z3)",
