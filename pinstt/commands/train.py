@@ -14,6 +14,7 @@ from pinstt.commands.common import (add_case_argument, add_output_argument, case
                                     load_case_and_spec)
 from pinstt.config import CaseConfig
 from pinstt.errors import ArtifactError, InfeasibleError, NoTubeFoundError
+from pinstt.progress import plural
 from pinstt.stl.ir import Spec
 from pinstt.tube.collocation import Collocation, read_collocation
 from pinstt.tube.store import save_tube
@@ -116,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     save_tube(args.output, net, meta)
     write_training_log(log_path, report, make_meta("log", {"tube": args.output}, seed=seed,
                                                     stage="train", outcome="trained"))
-    print(f"{args.output}: trained in {report.epochs} epochs ({report.seconds:.2f} s); "
+    print(f"{args.output}: trained in {plural(report.epochs, 'epoch')} ({report.seconds:.2f} s); "
           f"worst-case robustness lower bound {report.robustness:+.4f}; "
           f"{self_check_line(report.certification)}", file=sys.stdout)
     return 0
