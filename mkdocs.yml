@@ -16,6 +16,7 @@ nav:
   - The certificate: certificate.md
   - The tracking proof: tracking-proof.md
   - Custody of the tube: custody.md
+  - Reading inputs safely: inputs.md
   - Running on a cluster: cluster.md
   - The Franka arm: franka.md
   - Baselines: comparison.md

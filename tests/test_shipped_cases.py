@@ -1,10 +1,10 @@
 """Every shipped case builds certified from nothing, as a user builds it, with the verdicts the
-README's shipped-cases table states.
+shipped-cases table of docs/benchmarks.md states.
 
-A fresh copy of the workflow (Snakefile, workflow/, config/, specs/) with no artifacts runs
+A fresh copy of the workflow (workflow/, config/, specs/) with no artifacts runs
 ``snakemake --cores 2 artifacts/<case>/verified.onnx`` for every case of specs/ (a few minutes
 on 2 cores); then each certificate must have its tube part certified and the tracking verdict
-of the README's table (PROVEN, or not proven for the arm), and ``pinstt verify`` must agree.
+of that table (PROVEN, or not proven for the arm), and ``pinstt verify`` must agree.
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ def shipped_cases() -> list[str]:
                   if (ROOT / "specs" / f"{p.stem}.stl").exists())
 
 
-def readme_verdicts() -> dict[str, bool]:
-    """{case: tracking proven} from the README's "Results of the shipped cases" table."""
-    text = (ROOT / "README.md").read_text()
+def documented_verdicts() -> dict[str, bool]:
+    """{case: tracking proven} from the "Results of the shipped cases" table (docs/benchmarks.md)."""
+    text = (ROOT / "docs" / "benchmarks.md").read_text()
     section = text.split("## Results of the shipped cases", 1)[1].split("\n## ", 1)[0]
     # a cell may hold an escaped pipe (\\|dv_r/dt\\|): not a column boundary
     header, *rows = [line.replace("\\|", "¦") for line in section.splitlines()
@@ -43,9 +43,9 @@ def readme_verdicts() -> dict[str, bool]:
     return verdicts
 
 
-def test_the_readme_table_lists_every_shipped_case() -> None:
-    assert set(readme_verdicts()) == set(shipped_cases())
-    assert readme_verdicts()["franka"] is False  # the arm's tracking is not proven
+def test_the_results_table_lists_every_shipped_case() -> None:
+    assert set(documented_verdicts()) == set(shipped_cases())
+    assert documented_verdicts()["franka"] is False  # the arm's tracking is not proven
 
 
 @pytest.fixture(scope="module")
@@ -62,14 +62,14 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.mark.parametrize("case", shipped_cases())
-def test_shipped_case_is_certified_with_the_readme_verdict(built: Path, case: str) -> None:
+def test_shipped_case_is_certified_with_the_documented_verdict(built: Path, case: str) -> None:
     art = built / "artifacts" / case
     assert (art / "verified.onnx").is_file()
     cert = json.loads((art / "certificate.json").read_text())
     tube = [c for c in cert["checks"] if c["part"] == "tube"]
     assert tube and all(c["passed"] for c in tube), [c["name"] for c in tube if not c["passed"]]
     proven = bool((cert.get("tracking") or {}).get("proven"))
-    assert proven is readme_verdicts()[case], f"{case}: tracking proven = {proven}"
+    assert proven is documented_verdicts()[case], f"{case}: tracking proven = {proven}"
     # an independent re-check in the same copy agrees (exit 0; --require-tracking where proven)
     again = pinstt(built, "verify", "--case", f"specs/{case}.yaml", "--tube",
                    f"artifacts/{case}/tube.npz", "-o", f"artifacts/{case}/again.json", "--quiet",

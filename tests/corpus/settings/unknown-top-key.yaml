@@ -1,4 +1,4 @@
-# expect: (top level)
+# expect: is not a setting; did you mean
 spec: ../../../specs/quadrotor.stl
 system:
   model: double_integrator
