@@ -52,7 +52,7 @@ def self_check_line(certification: dict[str, Any]) -> str:
     part = {True: "tube part and tracking part pass", False: "tube part passes, tracking part "
             "does not", None: "tube part passes"}[tracking]
     seconds = sum(r.get("seconds", 0.0) for r in rounds)
-    return f"the verifier's checks: {part} (run {len(rounds)} time(s), {seconds:.2f} s)"
+    return f"the verifier's checks: {part} (run {plural(len(rounds), 'time')}, {seconds:.2f} s)"
 
 
 def check_grid(coll: Collocation, spec: Spec, case: CaseConfig, path: Path) -> None:
