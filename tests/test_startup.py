@@ -105,7 +105,10 @@ import json, sys
 for name in %r:
     sys.modules[name] = None  # import name now fails as if it were not installed
 from pinstt.cli import main
-code = main(sys.argv[1:])
+try:
+    code = main(sys.argv[1:])
+except SystemExit as exc:  # argparse refusing the arguments
+    code = exc.code
 print(json.dumps({"code": code}))
 """
 EXTRAS_BLOCKED = ("torch", "matplotlib", "snakemake", "highspy", "scipy", "pinocchio")
@@ -129,8 +132,8 @@ def test_the_core_install_runs_every_torch_free_stage(built: Path) -> None:
                  ["design", "--case", case],
                  ["sample", "--case", case, "-o", "core/collocation.npz"],
                  ["verify", "--case", case, "--tube", f"{a}/tube.npz", "-o", "core/cert.json"],
-                 ["export", "--tube", f"{a}/tube.npz", "--certificate", f"{a}/certificate.json",
-                  "-o", "core/verified.onnx"],
+                 ["export", "--case", case, "--tube", f"{a}/tube.npz", "--certificate",
+                  f"{a}/certificate.json", "-o", "core/verified.onnx"],
                  ["simulate", "--case", case, "--tube", f"{a}/verified.onnx",
                   "-o", "core/sim/nominal.mcap"],
                  ["inspect", f"{a}/verified.onnx"]):
