@@ -9,10 +9,12 @@ from pathlib import Path
 from typing import Any
 
 from pinstt.artifacts import make_meta
-from pinstt.commands.common import (add_case_argument, case_inputs, check_outputs, check_upstream,
+from pinstt.commands.common import (add_case_argument, add_output_argument, case_inputs,
+                                    check_outputs, check_upstream, conventional_output,
                                     load_case_and_spec)
 from pinstt.config import CaseConfig
 from pinstt.errors import ArtifactError, InfeasibleError, NoTubeFoundError
+from pinstt.progress import plural
 from pinstt.stl.ir import Spec
 from pinstt.tube.collocation import Collocation, read_collocation
 from pinstt.tube.store import save_tube
@@ -22,7 +24,7 @@ from pinstt.tube.train import TrainReport, train
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_case_argument(parser)
     parser.add_argument("--collocation", required=True, type=Path, help="collocation.npz")
-    parser.add_argument("-o", "--output", required=True, type=Path, help="tube.npz to write")
+    add_output_argument(parser, "tube.npz to write", "artifacts/<case>/tube.npz")
     parser.add_argument("--log", type=Path, help="MCAP training log (default: beside the output)")
     parser.add_argument("--seed", type=int, help="override training.seed")
     parser.add_argument("--plan", type=Path, help="plan.npz of 'pinstt plan' (for warm_start: plan)")
@@ -50,7 +52,7 @@ def self_check_line(certification: dict[str, Any]) -> str:
     part = {True: "tube part and tracking part pass", False: "tube part passes, tracking part "
             "does not", None: "tube part passes"}[tracking]
     seconds = sum(r.get("seconds", 0.0) for r in rounds)
-    return f"the verifier's checks: {part} (run {len(rounds)} time(s), {seconds:.2f} s)"
+    return f"the verifier's checks: {part} (run {plural(len(rounds), 'time')}, {seconds:.2f} s)"
 
 
 def check_grid(coll: Collocation, spec: Spec, case: CaseConfig, path: Path) -> None:
@@ -65,6 +67,7 @@ def check_grid(coll: Collocation, spec: Spec, case: CaseConfig, path: Path) -> N
 
 
 def run(args: argparse.Namespace) -> int:
+    args.output = conventional_output(args, "artifacts/<case>/tube.npz")
     case, spec = load_case_and_spec(args.case)
     check_outputs(args.output, args.log)
     if args.seed is not None:
@@ -114,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     save_tube(args.output, net, meta)
     write_training_log(log_path, report, make_meta("log", {"tube": args.output}, seed=seed,
                                                     stage="train", outcome="trained"))
-    print(f"{args.output}: trained in {report.epochs} epochs ({report.seconds:.2f} s); "
+    print(f"{args.output}: trained in {plural(report.epochs, 'epoch')} ({report.seconds:.2f} s); "
           f"worst-case robustness lower bound {report.robustness:+.4f}; "
           f"{self_check_line(report.certification)}", file=sys.stdout)
     return 0

@@ -1,4 +1,4 @@
-"""Physics-informed training of the tube (paper Sec. 3.1, Algorithm 1; DESIGN.md §5).
+"""Physics-informed training of the tube (paper Sec. 3.1, Algorithm 1).
 
 Loss ``sum w_i L_i``: L1 radius >= r_d, L2 robustness >= delta (the sound interval robustness
 of the tube inflated exactly as the verifier inflates it, or the paper's sampled signals with
@@ -586,6 +586,7 @@ class _Run:
                 self.snapshots.append(_snapshot(net, epoch))
             bar.set(epoch - first, f"loss {total:.3g}, worst robustness {self.rho_exact:+.4f}")
             if total == 0.0:
+                bar.finish()  # converged before max_epochs: the bar ends full
                 break
             if not temp:
                 self.plateau.step(total)
