@@ -24,10 +24,13 @@ import numpy as np
 
 from pinstt.errors import ConfigError
 
-#: share of the speed feas1 leaves that the radius may change at (the rest is L_c's)
-RADIUS_SHARE = 0.2
-#: share of what remains after L_r kept free for the tube's turns (feas1 is per axis)
-SPEED_SHARE = 0.8
+#: share of the speed feas1 leaves that the radius may change at (the rest is L_c's): a tube
+#: that follows a plan keeps a nearly constant radius, so little is given to it
+RADIUS_SHARE = 0.1
+#: share of what remains after L_r that L_c takes: all of it but a small reserve for the
+#: sampled-data part of the tracking proof (training holds the speed to (1 - rate_margin) L_c
+#: besides)
+SPEED_SHARE = 0.95
 #: grid spacings tried, largest first (round numbers keep every bound a whole multiple)
 SPACINGS = (1.0, 0.5, 0.25, 0.2, 0.1, 0.05, 0.025, 0.02, 0.01, 0.005, 0.002, 0.001)
 #: the verifier's inflation (L_c + L_r) D / 2 may use at most this many metres ...

@@ -27,8 +27,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "task proven infeasible still exits 3")
 
 
+#: how each encoding's plan is timed (recorded in plan.npz's provenance)
+TIMING = {"rest": "rest to rest on every moving segment (trapezoidal speed profile); dwell "
+                  "segments hold still",
+          "smooth": "C1 quadratic spline on a fixed grid (knots every piece, velocity "
+                    "continuous, acceleration constant on each piece)"}
+
+
 def _attempts(attempts: list[Any]) -> list[dict[str, Any]]:
-    return [{"segments": a.segments, "floor": a.floor, "status": a.status,
+    return [{"encoding": a.encoding, "segments": a.segments, "floor": a.floor, "status": a.status,
              "seconds": round(a.seconds, 4), "robustness": a.robustness, **a.size}
             for a in attempts]
 
@@ -63,11 +70,10 @@ def run(args: argparse.Namespace) -> int:
                  "robustness_floor": args.floor}
     log_path = args.log or args.output.with_suffix(".mcap")
     inputs = case_inputs(case)
-    from pinstt.plan.search import schedule
-    from pinstt.plan.settings import plan_settings
+    from pinstt.plan.search import planned_tries
     from pinstt.progress import Progress
 
-    tries = len(schedule(plan_settings(case, overrides)["segments"]))
+    tries = planned_tries(spec, case, overrides)
     # a line per solve in a log (every=0), a bar over the segment counts on a terminal
     bar = Progress(tries, "plan", unit="solve", enabled=not args.quiet, every=0.0)
     try:
@@ -94,13 +100,14 @@ def run(args: argparse.Namespace) -> int:
                      velocity_limit=result.vmax.tolist(), acceleration_limit=result.amax.tolist(),
                      peak_velocity=result.peak_velocity.tolist(),
                      peak_acceleration=result.peak_acceleration.tolist(),
-                     timing="rest to rest on every moving segment (trapezoidal speed profile); dwell segments hold still",
+                     encoding=result.encoding, timing=TIMING[result.encoding],
                      attempts=_attempts(result.attempts))
     write_plan(args.output, result, meta)
+    what = "segments" if result.encoding == "rest" else "smooth pieces"
     write_plan_log(log_path, make_meta("log", {"plan": args.output}, stage="plan",
                                        outcome="planned"), result.attempts, result,
-                   outcome=f"{result.segments} segments, robustness {result.robustness:+.4g}")
-    print(f"{args.output}: {result.segments} segments in {result.seconds:.2f} s; robustness of "
+                   outcome=f"{result.segments} {what}, robustness {result.robustness:+.4g}")
+    print(f"{args.output}: {result.segments} {what} in {result.seconds:.2f} s; robustness of "
           f"the sampled plan {result.robustness:+.4f} (floor {result.floor:.4g}, dt {result.dt:g} s);"
           f" peak |v| {result.peak_velocity.max():.3g} m/s (limit {result.vmax.max():.3g}), "
           f"peak |a| {result.peak_acceleration.max():.3g} m/s^2 (limit {result.amax.max():.3g})")

@@ -57,11 +57,15 @@ def speed_limits(spec: ir.Spec, case: CaseConfig,
 #: use: the zero-order hold tightens that bound (see 'pinstt design'), the tube fitted to the plan
 #: overshoots its rest-to-rest acceleration steps, and its radius adds its own part
 PLAN_ACCEL_SHARE = 0.5
+#: the same share for the smooth encoding (pinstt.plan.spline): its acceleration changes in
+#: steps too, but it never reverses to a stop at a corner, so the fit overshoots less
+SMOOTH_ACCEL_SHARE = 0.7
 
 
-def acceleration_limits(spec: ir.Spec, case: CaseConfig) -> np.ndarray:
+def acceleration_limits(spec: ir.Spec, case: CaseConfig,
+                        share: float = PLAN_ACCEL_SHARE) -> np.ndarray:
     """Per-axis acceleration bound of the plan: the robot's limit, and for the feedforward law
-    at most PLAN_ACCEL_SHARE of (1 - rate_margin) (Psi(1) taubar / m_hi - wbar), feas2's bound on
+    at most ``share`` (PLAN_ACCEL_SHARE) of (1 - rate_margin) (Psi(1) taubar / m_hi - wbar), feas2's bound on
     what the tube's reference may use, so the tube fitted to the plan can be tracked provably.
     (numpy only: the planner does not import torch.)"""
     amax = flat_limit(case.system.get("acceleration_limit"), spec.layout,
@@ -76,7 +80,7 @@ def acceleration_limits(spec: ir.Spec, case: CaseConfig) -> np.ndarray:
                        "system.disturbance_bound", case)
     keep = 1.0 - float(case.tube["rate_margin"])
     margin = make_psi(case.controller.get("psi")).at_one * amax / m_hi - w_bar
-    cap = PLAN_ACCEL_SHARE * keep * margin
+    cap = share * keep * margin
     return np.where(cap > 0, np.minimum(amax, cap), amax)
 
 

@@ -1,10 +1,14 @@
-"""The planner: try segment counts and robustness floors within a time budget, check the result.
+"""The planner: try encodings, sizes and robustness floors within a time budget, check the result.
 
+First the rest-to-rest encoding (pinstt.plan.encoding: few free-time segments, a stop at every
+knot; fast when the task allows stops), with segment counts that grow with the task
+(:func:`segment_counts`), on at most REST_SHARE of the time limit; then the smooth encoding
+(pinstt.plan.spline: a C1 spline on a fixed grid that never has to stop), coarse grid first.
 A plan is returned only if pinstt's own robustness of the sampled, timed plan is positive. The
 task is reported infeasible (exit 3) only with a proof: the reachability bound at the robot's
 velocity limit (:func:`refuse_if_unreachable`). An encoding HiGHS proves infeasible is not one
-(it restricts the paths: rest at every knot, few segments, polytopes), so it is "no plan found"
-(exit 6), as a time-out is.
+(each restricts the paths: stops or a fixed grid, polytopes), so it is "no plan found" (exit 6),
+as a time-out is.
 """
 
 from __future__ import annotations
@@ -21,9 +25,11 @@ from pinstt.plan import timing
 from pinstt.plan.encoding import Encoding, Problem, count
 from pinstt.plan.geometry import Atoms
 from pinstt.plan.nnf import to_nnf
-from pinstt.plan.problem import (acceleration_limits, check_step, default_floor, flat_limit,
+from pinstt.plan.problem import (PLAN_ACCEL_SHARE, SMOOTH_ACCEL_SHARE, acceleration_limits,
+                                 check_step, default_floor, flat_limit,
                                  initial_point, speed_limits, workspace_box)
-from pinstt.plan.settings import plan_settings
+from pinstt.plan.settings import DEFAULT_SEGMENTS, plan_settings
+from pinstt.plan.spline import SplineEncoding, piece_counts, spline_peaks, spline_sample
 from pinstt.stl import ir
 from pinstt.stl.semantics import robustness
 from pinstt.tube.reach import reach_upper_bound
@@ -32,10 +38,45 @@ from pinstt.tube.reach import reach_upper_bound
 LOW_FLOOR = 0.25
 
 
+#: share of the time limit the rest-to-rest encoding may use before the smooth one is tried
+REST_SHARE = 0.35
+#: ... and one of its solves at most this share (when it works, it is quick)
+REST_SOLVE = 0.15
+#: rest-to-rest segment counts beyond the settings' list grow by this factor ...
+GROWTH = 1.35
+
+
+def _witnesses(f: ir.Formula) -> int:
+    """Eventually and until operators in ``f`` (each asks for a visit somewhere)."""
+    own = 1 if isinstance(f, (ir.Eventually, ir.Until)) else 0
+    return own + sum(_witnesses(c) for c in ir.children(f))
+
+
+#: the rest-to-rest encoding is not extended past this many segments (the smooth one follows)
+MOST_SEGMENTS = 40
+
+
+def segment_counts(spec: ir.Spec, listed: list[int]) -> list[int]:
+    """The rest-to-rest segment counts tried: the list, extended (by GROWTH, at most to
+    MOST_SEGMENTS) up to two segments per eventually and until of the formula and one more,
+    so a task with many visits (a long tour) is not cut off at the list's end."""
+    need = min(2 * _witnesses(spec.formula) + 1, MOST_SEGMENTS)
+    counts = list(listed)
+    while counts[-1] < need:
+        counts.append(min(need, max(counts[-1] + 1, int(round(counts[-1] * GROWTH)))))
+    return counts
+
+
 def schedule(segments: list[int]) -> list[tuple[int, float]]:
     """(segment count, floor factor) in the order tried: every count at the full floor, then
     the two largest counts at LOW_FLOOR times it."""
     return [(k, 1.0) for k in segments] + [(k, LOW_FLOOR) for k in segments[-2:]]
+
+
+def smooth_schedule(pieces: list[int]) -> list[tuple[int, float]]:
+    """(piece count, floor factor) of the smooth encoding: each grid at the full floor, the
+    finest also at LOW_FLOOR times it."""
+    return [(n, 1.0) for n in pieces] + [(pieces[-1], LOW_FLOOR)]
 
 
 @dataclass
@@ -48,6 +89,7 @@ class Attempt:
     seconds: float
     size: dict[str, int]
     robustness: float | None = None
+    encoding: str = "rest"  # rest (pinstt.plan.encoding) or smooth (pinstt.plan.spline)
 
 
 @dataclass
@@ -69,6 +111,7 @@ class PlanResult:
     peak_acceleration: np.ndarray
     seconds: float
     attempts: list[Attempt] = field(default_factory=list)
+    encoding: str = "rest"
 
     @property
     def segments(self) -> int:
@@ -77,11 +120,12 @@ class PlanResult:
 
 
 def build_problem(spec: ir.Spec, case: CaseConfig, settings: dict[str, Any],
-                  floor: float, delta: float) -> Problem:
-    """The encoding's input for ``case`` with robustness floor ``floor``."""
+                  floor: float, delta: float, smooth: bool = False) -> Problem:
+    """The encoding's input for ``case`` with robustness floor ``floor`` (``smooth``: for the
+    smooth encoding, with its acceleration share)."""
     x0 = initial_point(spec, case)
     vmax, speed = speed_limits(spec, case, settings)
-    amax = acceleration_limits(spec, case)
+    amax = acceleration_limits(spec, case, SMOOTH_ACCEL_SHARE if smooth else PLAN_ACCEL_SHARE)
     lo, hi = workspace_box(spec, case, x0, vmax)
     return Problem(to_nnf(spec.formula), Atoms(spec.layout), float(spec.horizon), x0, vmax, amax,
                    lo, hi, float(floor), delta, speed, spec.layout.agent_dim)
@@ -89,10 +133,20 @@ def build_problem(spec: ir.Spec, case: CaseConfig, settings: dict[str, Any],
 
 def check(spec: ir.Spec, problem: Problem, times: np.ndarray, points: np.ndarray,
           dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Sample the timed plan at step dt; its samples, velocities and pinstt robustness."""
+    """Sample the timed rest-to-rest plan at step dt; its samples, velocities and pinstt
+    robustness."""
     n = int(round(spec.horizon / dt)) + 1
     t = np.arange(n) * dt
     x, v, _ = timing.sample(times, points, problem.kappa, t)
+    return t, x, v, float(robustness(spec, x, dt))
+
+
+def check_smooth(spec: ir.Spec, P: np.ndarray, piece: float,
+                 dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The same for a smooth plan (spline control points ``P``, pieces of ``piece`` s)."""
+    n = int(round(spec.horizon / dt)) + 1
+    t = np.arange(n) * dt
+    x, v, _ = spline_sample(P, piece, t)
     return t, x, v, float(robustness(spec, x, dt))
 
 
@@ -117,6 +171,21 @@ def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, dt: float) -> None:
         "system.velocity_limit.")
 
 
+def planned_tries(spec: ir.Spec, case: CaseConfig,
+                  overrides: dict[str, Any] | None = None) -> int:
+    """How many solves :func:`plan` may make (for a progress bar; it stops at the first plan)."""
+    settings = plan_settings(case, overrides)
+    listed = settings["segments"]
+    rest = segment_counts(spec, listed) if listed == DEFAULT_SEGMENTS else listed
+    n = len(schedule(rest))
+    if settings["pieces"] != [0]:
+        floor = float(settings["robustness_floor"] or default_floor(spec))
+        pieces = settings["pieces"] or piece_counts(
+            build_problem(spec, case, settings, floor, 2 * check_step(spec), smooth=True))
+        n += len(smooth_schedule(pieces))
+    return n
+
+
 def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = None,
          progress: Callable[[str], None] | None = None) -> PlanResult:
     """Find a plan for ``spec`` under ``case``'s limits, or raise (see the module doc)."""
@@ -128,49 +197,80 @@ def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = 
     refuse_if_unreachable(spec, case, dt)
     attempts: list[Attempt] = []
     timed_out = False
-    for segments, step in schedule(settings["segments"]):
-        left = limit - (time.perf_counter() - start)
+    base = build_problem(spec, case, settings, floor0, 2 * dt, smooth=True)
+    listed = settings["segments"]
+    rest = segment_counts(spec, listed) if listed == DEFAULT_SEGMENTS else listed
+    pieces = settings["pieces"] or piece_counts(base)
+    smooth = bool(pieces) and settings["pieces"] != [0]
+    tries = [("rest", k, f) for k, f in schedule(rest)]
+    if smooth:
+        tries += [("smooth", n, f) for n, f in smooth_schedule(pieces)]
+    for kind, size_k, step in tries:
+        elapsed = time.perf_counter() - start
+        left = limit - elapsed
+        if kind == "rest" and smooth:
+            left = min(left, REST_SHARE * limit - elapsed, REST_SOLVE * limit)
+            if left <= 0:
+                continue   # the rest-to-rest share is spent: on to the smooth encoding
         if left <= 0:
             timed_out = True
             break
-        problem = build_problem(spec, case, settings, floor0 * step, 2 * dt)
-        enc = Encoding(problem, segments)
-        size = count(enc)
+        problem = build_problem(spec, case, settings, floor0 * step, 2 * dt, kind == "smooth")
+        enc: Encoding | SplineEncoding = (Encoding(problem, size_k) if kind == "rest"
+                                          else SplineEncoding(problem, size_k))
+        size = count(enc) if kind == "rest" else {"segments": size_k,
+                                                   "variables": len(enc.m.lower),
+                                                   "binaries": enc.m.n_binaries,
+                                                   "rows": len(enc.m.row_lower)}
         sol = enc.m.solve(left, threads=int(settings["threads"]), seed=int(settings["seed"]))
-        attempt = Attempt(segments, problem.rho, sol.status, sol.seconds, size)
+        attempt = Attempt(size_k, problem.rho, sol.status, sol.seconds, size, encoding=kind)
         attempts.append(attempt)
         if progress:
-            progress(f"{segments} segments, floor {problem.rho:.4g}: {sol.status} "
+            what = "segments" if kind == "rest" else "smooth pieces"
+            progress(f"{size_k} {what}, floor {problem.rho:.4g}: {sol.status} "
                      f"({sol.seconds:.2f} s, {size['binaries']} binaries)")
         if sol.status == "unknown":
+            if kind == "rest" and smooth:
+                continue   # out of its share: the smooth encoding gets the rest
             timed_out = True
             break
         if sol.status != "feasible":
             continue
-        times, points = enc.knots(sol.values)
-        t, x, v, rho = check(spec, problem, times, points, dt)
+        if isinstance(enc, Encoding):
+            times, points = enc.knots(sol.values)
+            t, x, v, rho = check(spec, problem, times, points, dt)
+            kappa = problem.kappa
+            vel, acc = timing.peak_rates(times, points, kappa)
+        else:
+            P = enc.control_points(sol.values)
+            t, x, v, rho = check_smooth(spec, P, enc.D, dt)
+            times = np.arange(enc.N + 1) * enc.D
+            points = (P[:-1] + P[1:]) / 2
+            kappa = enc.D
+            vel, acc = spline_peaks(P, enc.D)
         attempt.robustness = rho
         if rho <= 0:
             attempt.status = "rejected"
             continue
-        vel, acc = timing.peak_rates(times, points, problem.kappa)
-        return PlanResult(times, points, t, x, v, dt, rho, problem.rho, problem.kappa,
+        return PlanResult(times, points, t, x, v, dt, rho, problem.rho, kappa,
                           problem.vmax, problem.amax, vel, acc,
-                          time.perf_counter() - start, attempts)
+                          time.perf_counter() - start, attempts, kind)
     elapsed = time.perf_counter() - start
-    tried = ", ".join(f"{a.segments} segments at floor {a.floor:.3g}: {a.status}" for a in attempts)
+    tried = ", ".join(f"{a.segments} {'segments' if a.encoding == 'rest' else 'smooth pieces'} "
+                      f"at floor {a.floor:.3g}: {a.status}" for a in attempts)
     if not timed_out and attempts and all(a.status == "infeasible" for a in attempts):
         most = max(a.segments for a in attempts)
         error = PlanNotFoundError(
-            f"no plan found: the planner's encoding is infeasible with every segment count tried "
-            f"(up to {most} segments, robustness floor down to "
-            f"{min(a.floor for a in attempts):.3g}); HiGHS proved it for this encoding (rest at "
-            "every knot, per-axis limits, polytope approximations), which is not a proof that "
-            "the task itself is infeasible. Try more plan.segments, a lower "
-            "plan.robustness_floor, or give training.warm_start waypoints")
+            f"no plan found: the planner's encodings are infeasible with every size tried "
+            f"(up to {most} segments or pieces, robustness floor down to "
+            f"{min(a.floor for a in attempts):.3g}); HiGHS proved it for these encodings (rest "
+            "at every knot, or a smooth path on a fixed grid, per-axis limits, polytope "
+            "approximations), which is not a proof that the task itself is infeasible. Try a "
+            "finer plan.pieces, a lower plan.robustness_floor, or give training.warm_start "
+            "waypoints")
     else:
         error = PlanNotFoundError(f"no plan found within {limit:g} s ({elapsed:.1f} s spent; "
                                   f"tried {tried or 'nothing'}); raise plan.time_limit, change "
-                                  "plan.segments or give training.warm_start waypoints")
+                                  "plan.pieces or give training.warm_start waypoints")
     error.attempts = attempts  # type: ignore[attr-defined]
     raise error

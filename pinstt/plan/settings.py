@@ -17,6 +17,8 @@ SCHEMA: dict[str, Any] = {
     "additionalProperties": False,
     "properties": {
         "segments": {"oneOf": [_INT, {"type": "array", "items": _INT, "minItems": 1}]},
+        "pieces": {"oneOf": [{"type": "null"}, {"type": "integer", "minimum": 0},
+                             {"type": "array", "items": _INT, "minItems": 1}]},
         "time_limit": _POS,
         "robustness_floor": _POS,
         "speed_limit": _POS,
@@ -25,9 +27,12 @@ SCHEMA: dict[str, Any] = {
     },
 }
 
-#: segment counts tried in turn until one gives a plan
+#: rest-to-rest segment counts tried in turn until one gives a plan (extended with the task,
+#: pinstt.plan.search.segment_counts, when the case states none)
 DEFAULT_SEGMENTS = [2, 3, 4, 6, 8, 11, 15]
-DEFAULTS: dict[str, Any] = {"segments": DEFAULT_SEGMENTS, "time_limit": 20.0,
+#: smooth-encoding grid sizes: None derives them from the task (pinstt.plan.spline.piece_counts),
+#: 0 turns the smooth encoding off
+DEFAULTS: dict[str, Any] = {"segments": DEFAULT_SEGMENTS, "pieces": None, "time_limit": 20.0,
                             "robustness_floor": None, "speed_limit": None, "threads": 1,
                             "seed": 0}
 
@@ -44,4 +49,6 @@ def plan_settings(case: CaseConfig, overrides: dict[str, Any] | None = None) -> 
     out = {**DEFAULTS, **raw}
     if isinstance(out["segments"], int):
         out["segments"] = [out["segments"]]
+    if isinstance(out["pieces"], int):
+        out["pieces"] = [out["pieces"]]
     return out
