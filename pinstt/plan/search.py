@@ -52,6 +52,15 @@ def _witnesses(f: ir.Formula) -> int:
     return own + sum(_witnesses(c) for c in ir.children(f))
 
 
+def recurrent(f: ir.Formula, inside_always: bool = False) -> bool:
+    """Whether ``f`` has an eventually or until inside an always (``G F``: a visit that
+    recurs)."""
+    if inside_always and isinstance(f, (ir.Eventually, ir.Until)):
+        return True
+    below = inside_always or isinstance(f, ir.Always)
+    return any(recurrent(c, below) for c in ir.children(f))
+
+
 #: the rest-to-rest encoding is not extended past this many segments (the smooth one follows)
 MOST_SEGMENTS = 40
 
@@ -204,11 +213,13 @@ def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = 
     smooth = bool(pieces) and settings["pieces"] != [0]
     tries = [("rest", k, f) for k, f in schedule(rest)]
     if smooth:
-        tries += [("smooth", n, f) for n, f in smooth_schedule(pieces)]
+        smooth_tries = [("smooth", n, f) for n, f in smooth_schedule(pieces)]
+        # a recurrence would stop the rest-to-rest path in every loop: the smooth one first
+        tries = smooth_tries + tries if recurrent(spec.formula) else tries + smooth_tries
     for kind, size_k, step in tries:
         elapsed = time.perf_counter() - start
         left = limit - elapsed
-        if kind == "rest" and smooth:
+        if kind == "rest" and smooth and not recurrent(spec.formula):
             left = min(left, REST_SHARE * limit - elapsed, REST_SOLVE * limit)
             if left <= 0:
                 continue   # the rest-to-rest share is spent: on to the smooth encoding
@@ -230,7 +241,7 @@ def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = 
             progress(f"{size_k} {what}, floor {problem.rho:.4g}: {sol.status} "
                      f"({sol.seconds:.2f} s, {size['binaries']} binaries)")
         if sol.status == "unknown":
-            if kind == "rest" and smooth:
+            if kind == "rest" and smooth and not recurrent(spec.formula):
                 continue   # out of its share: the smooth encoding gets the rest
             timed_out = True
             break
