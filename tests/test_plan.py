@@ -16,8 +16,7 @@ from pinstt.commands.common import load_case_and_spec
 from pinstt.errors import ConfigError, InfeasibleError, PlanNotFoundError, SpecError
 from pinstt.plan import geometry, timing
 from pinstt.plan.milp import Solution
-from pinstt.plan.search import plan, schedule
-from pinstt.plan.settings import plan_settings
+from pinstt.plan.search import plan, planned_tries
 from pinstt.plan.store import read_plan
 from pinstt.stl import ir
 from pinstt.stl.semantics import predicate_values, robustness
@@ -205,7 +204,7 @@ def test_an_infeasible_encoding_is_no_plan_found_not_a_proof(tmp_path: Path) -> 
     with pytest.raises(PlanNotFoundError, match="not a proof that the task itself is "
                                                 "infeasible") as err:
         plan(spec, case)
-    assert err.value.exit_code == 6 and "encoding is infeasible" in str(err.value)
+    assert err.value.exit_code == 6 and "encodings are infeasible" in str(err.value)
 
 
 def test_a_solver_time_out_is_no_plan_found(tmp_path: Path, monkeypatch) -> None:  # noqa: ANN001
@@ -253,7 +252,8 @@ def test_cli_reports_each_solve_as_a_progress_line(tmp_path: Path, capsys) -> No
     make_case(tmp_path, REACH_AVOID)
     assert main(["plan", "--case", str(tmp_path / "task.yaml"), "-o", str(tmp_path / "p.npz")]) == 0
     err = capsys.readouterr().err
-    tries = len(schedule(plan_settings(load_case_and_spec(tmp_path / "task.yaml")[0])["segments"]))
+    case, spec = load_case_and_spec(tmp_path / "task.yaml")
+    tries = planned_tries(spec, case)
     assert re.search(rf"^plan: 1/{tries} solves \(\d+ %\), [\d.]+ s, ETA \d+ s; \d+ segments, "
                      r"floor [\d.e-]+: \w+", err, re.M), err
 
