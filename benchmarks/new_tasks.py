@@ -2,8 +2,10 @@
 
     python benchmarks/new_tasks.py [--tasks 10] [--seed 0] [--jobs 1] [--keep DIR]
 
-Each task is a random box workspace with one of five templates (reach-avoid, sequence,
-either-or, key-before-door until, K agents with separation), a horizon of 20-100 s and the
+Each task is a random box workspace with one of twelve templates (reach-avoid, sequence,
+either-or, key-before-door until, 2-4 agents with separation, a recurrence ``G F``, an until
+chain of 2-3 keys and doors, 6-8 agents, 3-D reach-avoid, a 200-300 s tour, a corridor
+narrower than 1 m, reach-and-stay ``F G``), a horizon of 20-100 s (the tour 200-300 s) and the
 limits of a small ground robot (double integrator, |v_i| <= 1 m/s, |a_i| <= 0.5 m/s^2 per axis,
 disturbance 0.02 m/s^2). Its .stl and .yaml (only what a user must state: the limits, x0 and
 the formula) are written to a temporary folder, then `pinstt plan`, `sample`, `train` (with
@@ -31,7 +33,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-TEMPLATES = ("reach_avoid", "sequence", "either_or", "key_door", "agents")
+TEMPLATES = ("reach_avoid", "sequence", "either_or", "key_door", "agents", "recurrence",
+             "key_chain", "swarm", "three_d", "long_tour", "corridor", "stay")
 LIMITS = {"velocity_limit": 1.0, "acceleration_limit": 0.5, "disturbance_bound": 0.02}
 #: the speed a plan may use on average (well below the limit: rest-to-rest segments, margins)
 TRAVEL_SPEED = 0.25
@@ -123,8 +126,143 @@ def _settings(x0: list[float]) -> dict:
     return {"system": {"model": model, **LIMITS, "initial_state": [round(v, 2) for v in x0]}}
 
 
+def _planar(name: str, template: str, horizon: int, regions: list[str], body: str,
+            x0: np.ndarray) -> Task:
+    """A one-robot 2-D task."""
+    stl = f"signal x, y\nhorizon {horizon}\n\n" + "\n".join(regions) + f"\n\nspec {body}\n"
+    return Task(name, template, horizon, stl, _settings([float(v) for v in x0]))
+
+
+def make_recurrence(name: str, rng: np.random.Generator) -> Task:
+    """``G[0,T-W] (F[0,W] A & F[0,W] B)``: both regions in every W-second window."""
+    period = int(rng.choice([20, 25, 30]))
+    horizon = int(period * rng.choice([3, 4]))
+    gap = float(rng.uniform(0.1, 0.15)) * period       # centre distance, m
+    angle = float(rng.uniform(0, np.pi))
+    x0 = np.zeros(2)
+    b = gap * np.array([np.cos(angle), np.sin(angle)])
+    regions = ["region A = ball([0.00, 0.00], 0.60)", f"region B = ball([{b[0]:.2f}, {b[1]:.2f}], 0.60)"]
+    body = f"G[0,{horizon - period}] (F[0,{period}] A & F[0,{period}] B)"
+    return _planar(name, "recurrence", horizon, regions, body, x0)
+
+
+def make_key_chain(name: str, rng: np.random.Generator) -> Task:
+    """``(!D1 U K1) & ... & (!Dk U Kk) & F Goal``: k = 2 or 3 keys, each before its door."""
+    keys = int(rng.integers(2, 4))
+    horizon = int(rng.choice(np.arange(60, 101, 10)))
+    reach = TRAVEL_SPEED * horizon
+    s = Sampler(rng, np.full(2, float(np.clip(reach * 0.8, 5.0, 10.0))))
+    x0 = s.point(0.5)
+    s.mark(x0, 0.6)
+    regions, parts = [], []
+    for k in range(1, keys + 1):
+        key = s.region((0.3, 0.5), near=x0, reach=reach * 0.3)
+        door = s.region((0.4, 0.6), near=x0, reach=reach * 0.4)
+        regions += [f"region K{k} = {box(*key)}", f"region D{k} = {box(*door)}"]
+        parts.append(f"(!D{k} U[0,{horizon}] K{k})")
+    goal = s.region((0.3, 0.6), near=x0, reach=reach * 0.4)
+    regions.append(f"region Goal = {box(*goal)}")
+    body = " & ".join(parts) + f" & F[0,{horizon}] Goal"
+    return _planar(name, "key_chain", horizon, regions, body, x0)
+
+
+def make_swarm(name: str, rng: np.random.Generator) -> Task:
+    """6-8 agents in a row, each to its own goal across the floor, 0.2 m apart at all times."""
+    k = int(rng.integers(6, 9))
+    horizon = int(rng.choice([20, 30, 40]))
+    depth = float(rng.uniform(0.15, 0.25)) * horizon
+    shift = float(rng.uniform(-1.0, 1.0))
+    names = [f"a{i + 1}" for i in range(k)]
+    starts = [np.array([1.2 * i, 0.0]) for i in range(k)]
+    regions, goals = [], []
+    for i, p in enumerate(starts):
+        c = p + np.array([shift, depth])
+        regions.append(f"region G{i + 1} = {box(c - 0.35, c + 0.35)}")
+        goals.append(f"F[0,{horizon}] a{i + 1} in G{i + 1}")
+    pairs = " & ".join(f"dist({a}, {b}) >= 0.2" for a, b in itertools.combinations(names, 2))
+    body = " & ".join(goals) + f"\n   & G[0,{horizon}] ({pairs})"
+    stl = (f"agents {', '.join(names)} : x, y\nhorizon {horizon}\n\n" + "\n".join(regions)
+           + f"\n\nspec {body}\n")
+    return Task(name, "swarm", horizon, stl, _settings([float(v) for p in starts for v in p]))
+
+
+def make_three_d(name: str, rng: np.random.Generator) -> Task:
+    """3-D reach-avoid: a goal box beyond an obstacle box, within a 3-D workspace."""
+    horizon = int(rng.choice(np.arange(20, 61, 10)))
+    reach = TRAVEL_SPEED * horizon
+    direction = rng.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    goal = direction * reach * float(rng.uniform(0.5, 0.8))
+    obstacle = goal * float(rng.uniform(0.4, 0.6)) + rng.normal(scale=0.2, size=3)
+    half_o = rng.uniform(0.2, 0.4, 3)
+    f = lambda v: ", ".join(f"{x:.2f}" for x in v)  # noqa: E731
+    regions = [f"region Goal = corners([{f(goal - 0.4)}], [{f(goal + 0.4)}])",
+               f"region O = corners([{f(obstacle - half_o)}], [{f(obstacle + half_o)}])"]
+    body = f"F[0,{horizon - 1}] G[0,1] Goal & G[0,{horizon}] !O"
+    stl = f"signal x, y, z\nhorizon {horizon}\n\n" + "\n".join(regions) + f"\n\nspec {body}\n"
+    return Task(name, "three_d", horizon, stl, _settings([0.0, 0.0, 0.0]))
+
+
+def make_long_tour(name: str, rng: np.random.Generator) -> Task:
+    """A 200-300 s tour: 4-6 regions in turn, one window each, around one obstacle."""
+    horizon = int(rng.choice([200, 250, 300]))
+    stops = int(rng.integers(4, 7))
+    s = Sampler(rng, np.full(2, 12.0))
+    x0 = s.point(0.5)
+    s.mark(x0, 0.6)
+    window = horizon // stops
+    regions, parts = [], []
+    here = x0
+    for i in range(stops):
+        lo, hi = s.region((0.3, 0.6), near=here, reach=min(8.0, 0.3 * window))
+        regions.append(f"region R{i} = {box(lo, hi)}")
+        parts.append(f"F[{i * window},{(i + 1) * window}] R{i}")
+        here = (lo + hi) / 2
+    obs = s.region((0.4, 1.0))
+    regions.append(f"region O = {box(*obs)}")
+    body = " & ".join(parts) + f" & G[0,{horizon}] !O"
+    return _planar(name, "long_tour", horizon, regions, body, x0)
+
+
+def make_corridor(name: str, rng: np.random.Generator) -> Task:
+    """Through a gap of 0.6-0.9 m between two walls to a goal beyond them."""
+    horizon = int(rng.choice(np.arange(20, 61, 10)))
+    gap = float(rng.uniform(0.6, 0.9))
+    wall_x = float(rng.uniform(1.5, 2.5))
+    centre = float(rng.uniform(-1.0, 1.0))
+    thick = float(rng.uniform(0.2, 0.5))
+    far = min(wall_x + 1.5 + TRAVEL_SPEED * horizon * 0.3, wall_x + 5.0)
+    regions = [f"region W1 = {box(np.array([wall_x, centre + gap / 2]), np.array([wall_x + thick, 4.0]))}",
+               f"region W2 = {box(np.array([wall_x, -4.0]), np.array([wall_x + thick, centre - gap / 2]))}",
+               f"region Goal = {box(np.array([far, centre - 0.4]), np.array([far + 0.8, centre + 0.4]))}"]
+    body = f"F[0,{horizon - 1}] G[0,1] Goal & G[0,{horizon}] !(W1 | W2)"
+    return _planar(name, "corridor", horizon, regions, body, np.zeros(2))
+
+
+def make_stay(name: str, rng: np.random.Generator) -> Task:
+    """``F[0,a] G[0,T-a] Goal``: reach the goal and stay there to the end, avoiding a box."""
+    horizon = int(rng.choice(np.arange(20, 81, 10)))
+    reach = TRAVEL_SPEED * horizon
+    s = Sampler(rng, np.full(2, float(np.clip(reach, 4.0, 10.0))))
+    x0 = s.point(0.5)
+    s.mark(x0, 0.6)
+    goal = s.region((0.3, 0.6), near=x0, reach=reach * 0.5)
+    obs = s.region((0.4, 1.0))
+    arrive = int(round(horizon * float(rng.uniform(0.5, 0.7)) / 5) * 5)
+    regions = [f"region Goal = {box(*goal)}", f"region O = {box(*obs)}"]
+    body = f"F[0,{arrive}] G[0,{horizon - arrive}] Goal & G[0,{horizon}] !O"
+    return _planar(name, "stay", horizon, regions, body, x0)
+
+
+MAKERS = {"recurrence": make_recurrence, "key_chain": make_key_chain, "swarm": make_swarm,
+          "three_d": make_three_d, "long_tour": make_long_tour, "corridor": make_corridor,
+          "stay": make_stay}
+
+
 def make_task(index: int, template: str, rng: np.random.Generator) -> Task:
     """One task of ``template``: geometry and timing drawn from ``rng``."""
+    if template in MAKERS:
+        return MAKERS[template](f"t{index:02d}-{template}", rng)
     horizon = int(rng.choice(np.arange(20, 101, 10)))
     reach = TRAVEL_SPEED * horizon
     side = float(np.clip(reach * 0.9, 4.0, 10.0))
@@ -281,12 +419,12 @@ def run_task(task: Task, folder: Path, python: str) -> Result:
 
 def table(results: list[Result]) -> str:
     """The per-task table and the summary line."""
-    head = (f"{'task':<16} {'T s':>4} {'plan':<10} {'plan s':>6} {'train s':>7} {'verify s':>8} "
+    head = (f"{'task':<18} {'T s':>4} {'plan':<10} {'plan s':>6} {'train s':>7} {'verify s':>8} "
             f"{'total s':>7} {'cpu s':>6} {'tube':<5} {'track':<5} note")
     rows = [head]
     yes = lambda b: "yes" if b else "no"  # noqa: E731
     for r in results:
-        rows.append(f"{r.task.name:<16} {r.task.horizon:>4} {r.plan:<10} {r.plan_s:>6.2f} "
+        rows.append(f"{r.task.name:<18} {r.task.horizon:>4} {r.plan:<10} {r.plan_s:>6.2f} "
                     f"{r.train_s:>7.2f} {r.verify_s:>8.2f} {r.total_s:>7.2f} {r.cpu_s:>6.2f} "
                     f"{yes(r.certified):<5} {yes(r.tracking):<5} {r.note}")
     planned = [r for r in results if r.plan == "plan"]
