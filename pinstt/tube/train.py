@@ -73,11 +73,14 @@ def workspace_scale(spec: ir.Spec, x0: np.ndarray) -> np.ndarray:
     return np.maximum(half, 0.5)
 
 
-def build_network(spec: ir.Spec, case: CaseConfig) -> TubeNet:
-    """A fresh tube network for ``spec`` whose centre starts at x0 with a radius containing it."""
+def build_network(spec: ir.Spec, case: CaseConfig, width: int | None = None,
+                  depth: int | None = None) -> TubeNet:
+    """A fresh tube network for ``spec`` whose centre starts at x0 with a radius containing it
+    (``width``, ``depth``: instead of tube.width, tube.depth)."""
     tube = case.tube
     x0 = initial_state(spec, case)
-    net = TubeNet(spec.layout.dim, spec.horizon, width=tube["width"], depth=tube["depth"],
+    net = TubeNet(spec.layout.dim, spec.horizon, width=width or tube["width"],
+                  depth=depth or tube["depth"],
                   activation=tube["activation"],
                   r_floor=tube["r_min"] + 2 * tube["float_tolerance"], c_offset=x0.tolist(),
                   c_scale=workspace_scale(spec, x0).tolist(), r_scale=1.0)
@@ -462,6 +465,25 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
                     before=first if quick_first else None, plan_failed=plan_failed)
 
 
+def network_shape(case: CaseConfig, warm: Any, plan: Any) -> tuple[int | None, int | None]:
+    """(width, depth) a plan asks for when the case states neither (None: tube.width,
+    tube.depth): :func:`pinstt.tube.warm_start.plan_width` units, and two layers when that is
+    wider than the horizon's network (the least-squares fit to the plan resolves its corners
+    best on one layer of features between two)."""
+    if warm != "plan" or plan is None:
+        return None, None
+    from pinstt.settings_file import read_yaml
+    from pinstt.tube.warm_start import plan_width
+
+    stated = read_yaml(case.path).get("tube") or {}
+    if "width" in stated or "depth" in stated:
+        return None, None
+    width = plan_width(plan, int(case.tube["width"]))
+    if width <= int(case.tube["width"]):
+        return None, None
+    return width, 2
+
+
 def _positive(terms: dict[str, float]) -> str:
     """The loss terms still above zero, as 'name value, ...' for a progress line."""
     return ", ".join(f"{k} {v:.3g}" for k, v in terms.items() if v > 0)
@@ -482,7 +504,7 @@ def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan
     settings = case.training
     torch.manual_seed(int(settings["seed"]))
     dtype = torch.float64 if settings["dtype"] == "float64" else torch.float32
-    net = build_network(spec, case).to(dtype)
+    net = build_network(spec, case, *network_shape(case, warm, plan)).to(dtype)
     objective = TubeObjective(spec, case, coll, dtype)
     weights = {"start_velocity": 1.0, "tracking": 1.0, **settings["weights"]}
     if warm:
@@ -494,8 +516,16 @@ def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan
                 terms, _ = objective.terms(candidate, 0.0)
             return all(float(weights[k]) * float(v) == 0.0 for k, v in terms.items())
 
-        warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan,
-                   setting=warm, quick=quick, done=accepted)
+        fit = warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan,
+                         setting=warm, quick=quick, done=accepted)
+        if quick and not fit.follows_plan:
+            # the quick fit strays from the plan by more than its margin: training would start
+            # far outside the task, so the full fit goes next at once
+            error = NoTubeFoundError(f"the quick fit strays {fit.max_centre_error:.3g} from the "
+                                     f"plan (its margin {fit.margin:.3g})")
+            error.report = TrainReport(0, time.perf_counter() - t0, {"fit": fit.max_centre_error},
+                                       -math.inf, objective.eta_hat, lip, [], [])  # type: ignore[attr-defined]
+            raise error
     learning_rate, soft_temperature = schedule(settings, warm=bool(warm))
     max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])
     if quick:

@@ -72,6 +72,9 @@ PLAN_EPOCHS = 1000
 #: (benchmarks/new_tasks.py, seeds 0 and 7; fit + training in process): 0 steps 50 s in all,
 #: 25: 41 s, 50: 32 s, 100: 40 s, 300: 59 s; every one found a tube at each setting
 QUICK_EPOCHS, QUICK_LEARNING_RATE = 50, 0.01
+#: hidden units a plan's corner asks for (a least-squares fit of a 17-segment plan with 21
+#: corners: 32 units 0.29 m from it, 64 units 0.06 m, on features at half its corner time)
+UNITS_PER_CORNER = 2.5
 #: ridge of that least-squares solve, relative to the features' scale (keeps the head small, and
 #: with it the tube's second derivative, which the tracking proof bounds)
 QUICK_RIDGE = 1e-5
@@ -92,6 +95,13 @@ class WarmStartReport:
     max_radius_error: float
     peak_speed: float
     waypoints: list[tuple[float, list[float]]] = field(default_factory=list)
+    margin: float | None = None   # a plan's robustness: how far the centre may stray from it
+
+    @property
+    def follows_plan(self) -> bool:
+        """Whether the fitted centre stays within the plan's robustness margin of it (True for
+        a waypoint path, which states no margin)."""
+        return self.margin is None or self.max_centre_error <= self.margin
 
 
 def hermite_path(waypoints: list[Waypoint], t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -182,6 +192,38 @@ def plan_path(plan_file: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, fl
     return pos, vel, stored.robustness
 
 
+#: acceleration changes smaller than this share of the plan's peak are not corners
+CORNER_SHARE = 0.05
+#: the widest network a plan asks for (a wider one trains slowly and bends sharply)
+MOST_WIDTH = 128
+
+
+def plan_corners(plan_file: Any) -> int:
+    """How many times the plan's acceleration changes (a rest-to-rest move has four: start
+    and end of its speed-up and of its slow-down; a smooth plan one per new piece): each
+    is a bend the tube's centre must resolve with a feature of its own."""
+    from pinstt.plan.store import read_plan
+
+    stored, _ = read_plan(plan_file)
+    if stored is None or len(stored.t) < 3:
+        return 0
+    acc = np.diff(stored.v, axis=0) / np.diff(stored.t)[:, None]
+    peak = float(np.max(np.abs(acc)))
+    if peak <= 0:
+        return 0
+    jump = np.any(np.abs(np.diff(acc, axis=0)) > CORNER_SHARE * peak, axis=1)
+    # a change resolved over a few samples is one corner
+    return int(np.sum(jump[1:] & ~jump[:-1]) + int(jump[0]))
+
+
+def plan_width(plan_file: Any, default: int) -> int:
+    """Hidden width for a tube fitted to a plan: UNITS_PER_CORNER units per corner of the plan
+    (rounded up to a multiple of 16), at least ``default`` (the width derived from the
+    horizon), at most MOST_WIDTH."""
+    corners = plan_corners(plan_file)
+    return int(min(MOST_WIDTH, max(default, 16 * math.ceil(UNITS_PER_CORNER * corners / 16))))
+
+
 def plan_radius(margin: float, tube: dict[str, Any]) -> float:
     """Radius of a warm start from a plan of robustness ``margin``: half the margin (the tube
     then keeps the other half), at least 1.2 r_min, at most r_max."""
@@ -242,6 +284,7 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
 
     start = time.perf_counter()
     settings = setting if setting is not None else case.training["warm_start"]
+    settings_kind = "plan" if settings == "plan" else "waypoints"
     x0 = initial_state(spec, case)
     # the collocation grid, or 4 a second if that is finer: a plan's rest-to-rest moves can be
     # short; a waypoint path is fitted on its own grid, never a finer one than this
@@ -254,6 +297,12 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
         target, vel, margin = plan_path(plan, t_np)
         waypoints: list[Waypoint] = []
         settings = {"radius": plan_radius(margin, case.tube), "epochs": PLAN_EPOCHS}
+        # a plan with more corners than the network the horizon gives resolves: features
+        # spread at half its corner time, the head by least squares (then Adam, as ever)
+        intricate = plan_width(plan, 0) > int(case.tube["width"])
+        if intricate:
+            settings["timescale"] = min(corner_time(t_np, vel) / 2, spec.horizon / 10)
+            settings["solve_head"] = True
     elif isinstance(settings, dict):
         waypoints = parse_waypoints(spec, case, x0)
         t_np = waypoint_grid(waypoints, spec.horizon, finest)
@@ -289,8 +338,14 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
     # much as the position term; the radius term is relative; c(0) = x0 (the start condition)
     # weighs ten times the whole path
     v_weight = 0.1 * (spec.horizon / 10) ** 2
-    if quick:  # the linear part of the fit at once; Adam then refines it
+    best: tuple[float, dict[str, torch.Tensor]] | None = None
+    if quick or settings.get("solve_head"):  # the linear part of the fit at once
         fit_head(net, t, goal, goal_v, x0_t, radius, v_weight)
+        with torch.no_grad():
+            error = float((net(t)[0] - goal).norm(dim=-1).max())
+        best = (error, {k: v.clone() for k, v in net.state_dict().items()})
+        if settings_kind == "plan" and error <= margin and quick:
+            epochs = 0   # already within the plan's margin: Adam would only move it away
     with Progress(epochs, "warm start", unit="epoch", enabled=stream is not None,
                   stream=stream) as bar:
         for epoch in range(1, epochs + 1):
@@ -314,9 +369,12 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
                 epochs = epoch
                 break
     with torch.no_grad():
+        if best is not None and float((net(t)[0] - goal).norm(dim=-1).max()) > best[0]:
+            net.load_state_dict(best[1])   # Adam moved the solved fit away: keep the solved one
         c, r, dc, _ = net(t)
         report = WarmStartReport(
             epochs, time.perf_counter() - start, path_speed,
             float((c - goal).norm(dim=-1).max()), float((r - radius).abs().max()),
-            float(dc.norm(dim=-1).max()), [(w.t, w.point.tolist()) for w in waypoints])
+            float(dc.norm(dim=-1).max()), [(w.t, w.point.tolist()) for w in waypoints],
+            margin if settings_kind == "plan" else None)
     return report
