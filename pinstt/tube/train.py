@@ -523,8 +523,9 @@ def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan
             # far outside the task, so the full fit goes next at once
             error = NoTubeFoundError(f"the quick fit strays {fit.max_centre_error:.3g} from the "
                                      f"plan (its margin {fit.margin:.3g})")
-            error.report = TrainReport(0, time.perf_counter() - t0, {"fit": fit.max_centre_error},
-                                       -math.inf, objective.eta_hat, lip, [], [])  # type: ignore[attr-defined]
+            error.report = TrainReport(  # type: ignore[attr-defined]
+                0, time.perf_counter() - t0, {"fit": fit.max_centre_error}, -math.inf,
+                objective.eta_hat, objective.lipschitz)
             raise error
     learning_rate, soft_temperature = schedule(settings, warm=bool(warm))
     max_epochs, patience = int(settings["max_epochs"]), int(settings["patience"])
