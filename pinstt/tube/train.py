@@ -518,9 +518,9 @@ def _attempt(spec: ir.Spec, case: CaseConfig, coll: Collocation, warm: Any, plan
 
         fit = warm_start(net, spec, case, coll, stream=stream if progress else None, plan=plan,
                          setting=warm, quick=quick, done=accepted)
-        if quick and not fit.follows_plan:
-            # the quick fit strays from the plan by more than its margin: training would start
-            # far outside the task, so the full fit goes next at once
+        if quick and fit.lost_plan:
+            # the quick fit lost the plan: training would start far outside the task, so the
+            # full fit goes next at once
             error = NoTubeFoundError(f"the quick fit strays {fit.max_centre_error:.3g} from the "
                                      f"plan (its margin {fit.margin:.3g})")
             error.report = TrainReport(  # type: ignore[attr-defined]

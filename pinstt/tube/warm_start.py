@@ -75,6 +75,8 @@ QUICK_EPOCHS, QUICK_LEARNING_RATE = 50, 0.01
 #: hidden units a plan's corner asks for (a least-squares fit of a 17-segment plan with 21
 #: corners: 32 units 0.29 m from it, 64 units 0.06 m, on features at half its corner time)
 UNITS_PER_CORNER = 2.5
+#: margins of the plan's robustness a quick fit may stray before its attempt is given up
+LOST_PLAN = 25.0
 #: ridge of that least-squares solve, relative to the features' scale (keeps the head small, and
 #: with it the tube's second derivative, which the tracking proof bounds)
 QUICK_RIDGE = 1e-5
@@ -102,6 +104,13 @@ class WarmStartReport:
         """Whether the fitted centre stays within the plan's robustness margin of it (True for
         a waypoint path, which states no margin)."""
         return self.margin is None or self.max_centre_error <= self.margin
+
+    @property
+    def lost_plan(self) -> bool:
+        """Whether the fit strays from the plan by more than LOST_PLAN margins: training that
+        starts there must find the task again on its own (a quick fit usually strays a few
+        margins, which training corrects)."""
+        return self.margin is not None and self.max_centre_error > LOST_PLAN * self.margin
 
 
 def hermite_path(waypoints: list[Waypoint], t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -343,8 +352,9 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
         fit_head(net, t, goal, goal_v, x0_t, radius, v_weight)
         with torch.no_grad():
             error = float((net(t)[0] - goal).norm(dim=-1).max())
-        best = (error, {k: v.clone() for k, v in net.state_dict().items()})
-        if settings_kind == "plan" and error <= margin and quick:
+        if settings.get("solve_head"):   # a plan with many corners: keep the solved fit
+            best = (error, {k: v.clone() for k, v in net.state_dict().items()})
+        if settings.get("solve_head") and quick and error <= margin:
             epochs = 0   # already within the plan's margin: Adam would only move it away
     with Progress(epochs, "warm start", unit="epoch", enabled=stream is not None,
                   stream=stream) as bar:
