@@ -75,8 +75,11 @@ class Model:
         """Fix variable ``i`` to ``value``."""
         self.lower[i] = self.upper[i] = value
 
-    def solve(self, time_limit: float, threads: int = 1, seed: int = 0) -> Solution:
-        """Find any feasible point with HiGHS within ``time_limit`` seconds."""
+    def solve(self, time_limit: float, threads: int = 1, seed: int = 0,
+              cost: dict[int, float] | None = None, fixed: np.ndarray | None = None) -> Solution:
+        """Find any feasible point with HiGHS within ``time_limit`` seconds; with ``cost``, the
+        point that minimises it, and with ``fixed`` (a previous solution), over the continuous
+        variables only, the binaries held at their values there (a linear program)."""
         import highspy
 
         start = time.perf_counter()
@@ -89,9 +92,15 @@ class Model:
         lp = highspy.HighsLp()
         n = len(self.lower)
         lp.num_col_, lp.num_row_ = n, len(self.row_lower)
-        lp.col_cost_ = np.zeros(n)
-        lp.col_lower_ = np.asarray(self.lower, dtype=float)
-        lp.col_upper_ = np.asarray(self.upper, dtype=float)
+        costs = np.zeros(n)
+        for i, c in (cost or {}).items():
+            costs[i] = c
+        lp.col_cost_ = costs
+        lower, upper = np.asarray(self.lower, dtype=float), np.asarray(self.upper, dtype=float)
+        if fixed is not None:
+            binary = np.asarray(self.integer)
+            lower[binary] = upper[binary] = np.round(fixed[binary])
+        lp.col_lower_, lp.col_upper_ = lower, upper
         lp.row_lower_ = np.asarray(self.row_lower, dtype=float)
         lp.row_upper_ = np.asarray(self.row_upper, dtype=float)
         lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
@@ -100,8 +109,9 @@ class Model:
         lp.a_matrix_.start_ = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32)
         lp.a_matrix_.index_ = np.asarray([i for r in self.row_index for i in r], dtype=np.int32)
         lp.a_matrix_.value_ = np.asarray([v for r in self.row_value for v in r], dtype=float)
-        lp.integrality_ = [highspy.HighsVarType.kInteger if b else highspy.HighsVarType.kContinuous
-                           for b in self.integer]
+        if fixed is None:
+            lp.integrality_ = [highspy.HighsVarType.kInteger if b
+                               else highspy.HighsVarType.kContinuous for b in self.integer]
         h.passModel(lp)
         h.run()
         status = h.getModelStatus()

@@ -253,7 +253,8 @@ def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = 
             kappa = problem.kappa
             vel, acc = timing.peak_rates(times, points, kappa)
         else:
-            P = enc.control_points(sol.values)
+            left = limit - (time.perf_counter() - start)
+            P = enc.control_points(enc.smoothest(sol.values, max(0.5, min(left, 0.2 * limit))))
             t, x, v, rho = check_smooth(spec, P, enc.D, dt)
             times = np.arange(enc.N + 1) * enc.D
             points = (P[:-1] + P[1:]) / 2

@@ -245,6 +245,25 @@ class SplineEncoding:
                 self.m.row(terms, hi=float(b) + big)
 
     # ---------------------------------------------------------------- solution
+    def smoothest(self, values: np.ndarray, time_limit: float) -> np.ndarray:
+        """A solution with the same switches as ``values`` whose accelerations are smallest
+        (sum over pieces and axes of |a|, a linear program): the first point HiGHS finds
+        changes its acceleration on almost every piece, which the tube would have to follow.
+        ``values`` itself when the program does not solve in time."""
+        m, dim = self.m, self.p.x0.size
+        marks = len(m.lower)
+        cost: dict[int, float] = {}
+        for j in range(1, self.N + 1):
+            for d in range(dim):
+                u = m.var(0.0)
+                cost[u] = 1.0
+                second = {self.P[j + 1][d]: 1.0, self.P[j][d]: -2.0, self.P[j - 1][d]: 1.0}
+                m.row({**second, u: -1.0}, hi=0.0)
+                m.row({**{k: -c for k, c in second.items()}, u: -1.0}, hi=0.0)
+        start = np.concatenate([values, np.zeros(len(m.lower) - marks)])
+        sol = m.solve(time_limit, cost=cost, fixed=start)
+        return sol.values[:marks] if sol.values is not None else values
+
     def control_points(self, values: np.ndarray) -> np.ndarray:
         """The solution's control points (N + 2, dim)."""
         return np.array([[values[v] for v in row] for row in self.P])
