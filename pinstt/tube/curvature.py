@@ -23,8 +23,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pinstt.tube.bounds import (_CRIT_PAD, NetParams, _act, _act2, _act_range, _affine_iv,
-                                _mul_iv, _pad, _sig_slope_range, _sigmoid, _slope_range,
-                                net_params)
+                                _mul_iv, _pad, _scale_iv, _sig_slope_range, _sigmoid,
+                                _slope_range, net_params)
 
 if TYPE_CHECKING:
     from pinstt.tube.network import TubeNet
@@ -161,25 +161,22 @@ def curvature_bounds(net: TubeNet | NetParams, t_lo: np.ndarray,
     d2o = _affine_iv(*d2h, p.head_w, None)
     d = p.dim
 
-    def scaled(lo: np.ndarray, hi: np.ndarray, offset: np.ndarray | float = 0.0
-               ) -> tuple[np.ndarray, np.ndarray]:
-        a, b2 = offset + p.c_scale * lo, offset + p.c_scale * hi
-        return _pad(np.minimum(a, b2), np.maximum(a, b2))
-
-    c = scaled(o[0][:, :d], o[1][:, :d], p.c_offset)
-    dc = scaled(do[0][:, :d], do[1][:, :d])
-    d2c = scaled(d2o[0][:, :d], d2o[1][:, :d])
+    # every scale by a constant takes either sign (a hand-made tube.npz may hold any finite one;
+    # pinstt.tube.sanity refuses r_scale <= 0 before a proof, this stays sound regardless)
+    c = _scale_iv(p.c_scale, o[0][:, :d], o[1][:, :d], p.c_offset)
+    dc = _scale_iv(p.c_scale, do[0][:, :d], do[1][:, :d])
+    d2c = _scale_iv(p.c_scale, d2o[0][:, :d], d2o[1][:, :d])
     zr = (o[0][:, d], o[1][:, d])
     dzr = (do[0][:, d], do[1][:, d])
     d2zr = (d2o[0][:, d], d2o[1][:, d])
     sp = _pad(np.logaddexp(0.0, zr[0]), np.logaddexp(0.0, zr[1]))
-    r = _pad(p.r_floor + p.r_scale * sp[0], p.r_floor + p.r_scale * sp[1])
+    r = _scale_iv(p.r_scale, *sp, p.r_floor)
     sig = _pad(_sigmoid(zr[0]), _sigmoid(zr[1]))
     dsig = _pad(*_sig_slope_range(*zr))
     dr_raw = _mul_iv(*sig, *dzr)
-    dr = _pad(p.r_scale * dr_raw[0], p.r_scale * dr_raw[1])
+    dr = _scale_iv(p.r_scale, *dr_raw)
     d2_raw = _add_iv(*_mul_iv(*dsig, *_sq_iv(*dzr)), *_mul_iv(*sig, *d2zr))
-    d2r = _pad(p.r_scale * d2_raw[0], p.r_scale * d2_raw[1])
+    d2r = _scale_iv(p.r_scale, *d2_raw)
     return CurvatureBounds(t_lo, t_hi, c[0], c[1], dc[0], dc[1], d2c[0], d2c[1], r[0], r[1],
                            dr[0], dr[1], d2r[0], d2r[1])
 

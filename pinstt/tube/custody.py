@@ -115,7 +115,7 @@ def check_onnx(path: Path, data: bytes, metadata: dict[str, str], case_path: Pat
 
     from pinstt.tube.certificate import weights_sha256
     from pinstt.tube.export import _graph
-    from pinstt.tube.float32 import float32_error_bound
+    from pinstt.tube.kernels import measured_bound
 
     hint = "pass the case (--case / case=) it was exported for, or run it --uncertified"
     missing = [k for k in (WEIGHTS_KEY,) + KEYS if k not in metadata]
@@ -151,7 +151,7 @@ def check_onnx(path: Path, data: bytes, metadata: dict[str, str], case_path: Pat
                                f"(re-derived: failed {', '.join(fresh.failed)})")
     tol = float(fresh.certificate["tolerance"])
     cells = float32_cells(spec.horizon, float(fresh.certificate["grid_spacing"]))
-    bound = float32_error_bound(net, cells)
+    bound, _ = measured_bound(net, cells)
     if not bound.worst <= tol:
         raise CertificateError(f"{path}: the float32 error bound {bound.worst:.3g} exceeds the "
                                f"tolerance {tol:.3g} of {case_path} by {bound.worst - tol:.3g}")

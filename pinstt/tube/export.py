@@ -163,7 +163,7 @@ def export_onnx(net: TubeNet | NetParams, path: str | os.PathLike[str], metadata
     The model has input ``t`` (N,) float32 and outputs ``c`` (N, dim), ``r`` (N,),
     ``dc`` (N, dim), ``dr`` (N,).
     """
-    from pinstt.tube.float32 import float32_error_bound
+    from pinstt.tube.kernels import measured_bound
 
     net = net_params(net)  # TypeError for anything but a tube network
     tolerance = float(tolerance)
@@ -183,10 +183,10 @@ def export_onnx(net: TubeNet | NetParams, path: str | os.PathLike[str], metadata
         elif not _same(key, meta[key], value):
             raise ValueError(f"metadata {key}={meta[key]!r} disagrees with the network ({value})")
 
-    bound = float32_error_bound(net, cells)
+    bound, _ = measured_bound(net, cells)
     if not bound.worst <= tolerance:
         raise CertificateError(
-            f"the float32 model's proven error bound {bound.worst:.3g} ({bound.where()}) exceeds "
+            f"the float32 model's error bound {bound.worst:.3g} ({bound.where()}) exceeds "
             f"the tolerance {tolerance:.3g} by {bound.worst - tolerance:.3g}; raise "
             "tube.float_tolerance to at least that bound and re-verify; the model was not written")
     meta.setdefault("float32_error_bound", repr(bound.worst))
@@ -206,11 +206,10 @@ def _check_file(net: NetParams, file: os.PathLike[str], times: np.ndarray,
     the proven bound of that time's cell. Returns the largest error seen and where."""
     from pinstt.imports import import_held
 
+    from pinstt.tube.kernels import session_options
+
     ort = import_held("onnxruntime")
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = 1
-    opts.inter_op_num_threads = 1
-    opts.log_severity_level = 3
+    opts = session_options()
     sess = ort.InferenceSession(os.fspath(file), opts, providers=["CPUExecutionProvider"])
     names = [o.name for o in sess.get_outputs()]
     if len(names) != 4 or tuple(names) != OUTPUT_NAMES:

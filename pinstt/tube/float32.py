@@ -12,10 +12,12 @@ error of its computed value:
   with ``gamma_k = k u / (1 - k u)``, ``u = 2**-24``, valid for any summation order, blocking or
   FMA (so for fused MatMul+Add kernels too);
 * Mul / Add / Sub: one rounding each, ``|fl(a o b) - a o b| <= u |a o b|``; Abs, Neg, Relu exact;
-* Tanh, Sigmoid, Exp, Log as evaluated by onnxruntime: *assumed* accurate to
-  ``ABS + REL * |f|`` (constants below, a few times what onnxruntime 1.x's CPU kernels show on a
-  dense scan; ``tests/test_float32_bound.py`` measures them), plus the propagated input error
-  times the supremum of ``|f'|`` over the input interval widened by that error;
+* Tanh, Sigmoid, Exp, Log as evaluated by onnxruntime: modelled as accurate to
+  ``ABS + REL * |f|`` (FUNC_ACCURACY below, a few times what onnxruntime 1.x's CPU kernels show),
+  plus the propagated input error times the supremum of ``|f'|`` over the input interval widened
+  by that error. The model is *measured*, not assumed, by :mod:`pinstt.tube.kernels` on every
+  float32 input of the range :attr:`Float32Bound.kernel_inputs` records (and widened where the
+  installed kernels are less accurate; :func:`pinstt.tube.kernels.measured_bound`);
 * the input: ``|fl32(t) - t| <= u |t|``.
 
 Errors of products and sums combine by ``|x^ y^ - x y| <= |x| e_y + |y| e_x + e_x e_y``. All
@@ -26,7 +28,7 @@ the final safety factor.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -39,9 +41,9 @@ if TYPE_CHECKING:
 
 #: float32 unit round-off.
 U = 2.0 ** -24
-#: Assumed onnxruntime accuracy of the elementwise functions: |f_ort(z) - f(z)| <= ABS + REL |f(z)|.
-#: Measured on onnxruntime 1.32 (CPU): tanh 5.5 u relative, sigmoid 2.8 u absolute, exp 1.3 u
-#: and log 3.8 u relative; the assumption leaves a factor of about 3 to 4 on each.
+#: Modelled onnxruntime accuracy of the elementwise functions: |f_ort(z) - f(z)| <= ABS + REL |f(z)|
+#: (a factor of about 3 above what onnxruntime 1.32's CPU kernels show); every verification
+#: measures it on the inputs it needs (pinstt.tube.kernels).
 FUNC_ACCURACY: dict[str, tuple[float, float]] = {
     "tanh": (2.0 * U, 16.0 * U),
     "sigmoid": (8.0 * U, 16.0 * U),
@@ -123,30 +125,50 @@ def _affine(x: _Q, w64: np.ndarray, b64: np.ndarray | None) -> _Q:
     return _Q(lo, hi, e)
 
 
-def _func(name: str, z: _Q, f_lo: np.ndarray, f_hi: np.ndarray, slope_sup: np.ndarray) -> _Q:
-    """``f(z)`` by onnxruntime: assumed kernel error plus ``sup|f'| * e_z``.
+class _Kernels:
+    """The kernels' accuracy model and the hull of the computed inputs each one receives."""
+
+    def __init__(self, accuracy: dict[str, tuple[float, float]]) -> None:
+        self.accuracy = accuracy
+        self.inputs: dict[str, tuple[float, float]] = {}
+
+    def saw(self, name: str, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Record that ``name`` receives computed inputs in [lo, hi] (elementwise)."""
+        a, b = float(np.min(lo)), float(np.max(hi))
+        if name in self.inputs:
+            a, b = min(a, self.inputs[name][0]), max(b, self.inputs[name][1])
+        self.inputs[name] = (a, b)
+
+
+
+def _func(name: str, z: _Q, f_lo: np.ndarray, f_hi: np.ndarray, slope_sup: np.ndarray,
+          kernels: _Kernels, inputs: tuple[np.ndarray, np.ndarray] | None = None) -> _Q:
+    """``f(z)`` by onnxruntime: the modelled kernel error plus ``sup|f'| * e_z``.
 
     ``f_lo, f_hi`` bound f over z's exact interval; ``slope_sup`` bounds |f'| over z's interval
-    widened by ``e_z`` (where the computed input may lie).
+    widened by ``e_z`` (where the computed input may lie: recorded in ``kernels``, or
+    ``inputs`` where the graph confines it further).
     """
-    abs_err, rel_err = FUNC_ACCURACY[name]
+    kernels.saw(name, *(inputs if inputs is not None else (z.lo - z.e, z.hi + z.e)))
+    abs_err, rel_err = kernels.accuracy[name]
     prop = slope_sup * z.e
     mag = np.maximum(np.abs(f_lo), np.abs(f_hi)) + prop
     return _Q(f_lo, f_hi, prop + abs_err + rel_err * mag)
 
 
-def _tanh(z: _Q) -> _Q:
+def _tanh(z: _Q, kernels: _Kernels) -> _Q:
     """Tanh node."""
     f_lo, f_hi = _act_range("tanh", z.lo, z.hi)
     _, s_hi = _slope_range("tanh", z.lo - z.e, z.hi + z.e)
-    return _func("tanh", z, np.maximum(f_lo, -1.0), np.minimum(f_hi, 1.0), np.minimum(s_hi, 1.0))
+    return _func("tanh", z, np.maximum(f_lo, -1.0), np.minimum(f_hi, 1.0), np.minimum(s_hi, 1.0),
+                 kernels)
 
 
-def _sigmoid_q(z: _Q) -> _Q:
+def _sigmoid_q(z: _Q, kernels: _Kernels) -> _Q:
     """Sigmoid node."""
     f_lo, f_hi = _sigmoid(z.lo), _sigmoid(z.hi)
     _, s_hi = _sig_slope_range(z.lo - z.e, z.hi + z.e)
-    return _func("sigmoid", z, f_lo, f_hi, np.minimum(s_hi, 0.25) * (1.0 + 1e-12))
+    return _func("sigmoid", z, f_lo, f_hi, np.minimum(s_hi, 0.25) * (1.0 + 1e-12), kernels)
 
 
 @dataclass(frozen=True)
@@ -161,6 +183,10 @@ class Float32Bound:
     t_hi: np.ndarray
     cover: np.ndarray
     rates: np.ndarray
+    #: {kernel: (lo, hi)}: every computed input each elementwise kernel can receive lies here
+    kernel_inputs: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: the kernels' accuracy (ABS, REL) the bound was computed with
+    accuracy: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def worst(self) -> float:
@@ -175,9 +201,13 @@ class Float32Bound:
         return f"{which} in t = [{self.t_lo[k]:.6g}, {self.t_hi[k]:.6g}]"
 
 
-def float32_error_bound(net: TubeNet | NetParams, cells: int) -> Float32Bound:
-    """Bound the float32 ONNX model's error over ``cells`` equal cells of ``[0, t_final]``."""
+def float32_error_bound(net: TubeNet | NetParams, cells: int,
+                        accuracy: dict[str, tuple[float, float]] | None = None) -> Float32Bound:
+    """Bound the float32 ONNX model's error over ``cells`` equal cells of ``[0, t_final]``, with
+    the kernels accurate to ``accuracy`` (default FUNC_ACCURACY; pinstt.tube.kernels measures
+    it and calls this with the measured model)."""
     p = net_params(net)
+    kernels = _Kernels(dict(FUNC_ACCURACY if accuracy is None else accuracy))
     k = int(cells)
     if k < 1:
         raise ValueError(f"cells must be >= 1, got {cells}")
@@ -197,12 +227,12 @@ def float32_error_bound(net: TubeNet | NetParams, cells: int) -> Float32Bound:
         if dh is None:  # the graph holds fl32(gain * W0^T); the exact value is gain * W0^T
             dz = _Q(dz.lo, dz.hi, dz.e + 2.0 ** -52 * np.abs(dz.hi))
         if p.activation == "tanh":
-            a = _tanh(z)
+            a = _tanh(z, kernels)
             slope = _add(one, _mul(a, a), -1.0)
             s_lo, s_hi = _slope_range("tanh", z.lo, z.hi)  # tighter exact range of 1 - tanh^2
             slope = _Q(np.maximum(slope.lo, s_lo), np.minimum(slope.hi, s_hi), slope.e)
         else:
-            sig = _sigmoid_q(z)
+            sig = _sigmoid_q(z, kernels)
             a = _mul(z, sig)
             oms = _add(one, sig, -1.0)
             inner = _add(one, _mul(z, oms))
@@ -222,19 +252,21 @@ def float32_error_bound(net: TubeNet | NetParams, cells: int) -> Float32Bound:
     az_hi = zr.mag
     ex_lo, ex_hi = np.exp(-az_hi), np.exp(-az_lo)
     ex_slope = np.minimum(np.exp(-(az_lo - zr.e)), 1.0)  # |exp'(-|z|)| at the computed argument
-    ex = _func("exp", _Q(-az_hi, -az_lo, zr.e), ex_lo, ex_hi, ex_slope)
+    # Exp's computed argument is -|fl(z)| <= 0 exactly (Abs and Neg are exact)
+    ex = _func("exp", _Q(-az_hi, -az_lo, zr.e), ex_lo, ex_hi, ex_slope, kernels,
+               (-az_hi - zr.e, np.minimum(-az_lo + zr.e, 0.0)))
     one1 = _const(1.0, k)
     arg = _add(one1, ex)  # in [1, 2]: |log'| <= 1 there
-    tail = _func("log", arg, np.log1p(ex_lo), np.log1p(ex_hi), np.ones_like(ex_lo))
+    tail = _func("log", arg, np.log1p(ex_lo), np.log1p(ex_hi), np.ones_like(ex_lo), kernels)
     relu = _Q(np.maximum(zr.lo, 0.0), np.maximum(zr.hi, 0.0), zr.e)
     sp = _add(relu, tail)
     sp = _Q(_softplus(zr.lo), _softplus(zr.hi), sp.e)  # exact range of softplus (monotone)
     r_scale, r_floor = _const(p.r_scale, k), _const(p.r_floor, k)
     r = _add(r_floor, _mul(r_scale, sp))
-    sg = _sigmoid_q(zr)
+    sg = _sigmoid_q(zr, kernels)
     dr = _mul(_mul(r_scale, sg), dzr)
     cover = (np.sqrt(np.sum(c.e * c.e, axis=1)) + r.e) * SAFETY
     rates = np.maximum(np.max(dc.e, axis=1), dr.e) * SAFETY
     cover = np.where(np.isnan(cover), math.inf, cover)
     rates = np.where(np.isnan(rates), math.inf, rates)
-    return Float32Bound(t_lo, t_hi, cover, rates)
+    return Float32Bound(t_lo, t_hi, cover, rates, dict(kernels.inputs), dict(kernels.accuracy))

@@ -70,10 +70,9 @@ class TubeModel:
                                    "for (case=... / --case), or load it uncertified")
         data = read_input(self.path, "tube model", limit=ARTIFACT_LIMIT,
                           missing="; export one with 'pinstt export'")
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = int(threads)
-        opts.inter_op_num_threads = 1
-        opts.log_severity_level = 3
+        from pinstt.tube.kernels import session_options
+
+        opts = session_options(threads)
         try:
             self._session = ort.InferenceSession(data, opts, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises several private exception types

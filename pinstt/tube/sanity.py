@@ -74,4 +74,20 @@ def check_network(net: TubeNet | NetParams, spec: ir.Spec, where: str = "tube") 
         if np.any(bad):
             raise ArtifactError(f"{where}: {name} has {int(bad.sum())} non-finite value(s) "
                                 f"(first: {a[bad].flat[0]}); every weight must be finite")
+    check_signs(p, where)
     return p
+
+
+def check_signs(p: NetParams, where: str = "tube") -> None:
+    """Refuse the sign assumptions the bounds and the tracking proof read off the head: the
+    radius r = r_floor + r_scale softplus(o_r) is positive and grows with o_r only when
+    r_scale > 0 and r_floor >= 0 (a negative scale turns the radius lower bound into an upper
+    one; the tracking proof divides by r)."""
+    if not p.r_scale > 0:
+        raise ArtifactError(f"{where}: r_scale = {p.r_scale!r} must be > 0 (the radius head "
+                            "r = r_floor + r_scale * softplus(o) is assumed increasing and "
+                            "positive); retrain the tube with 'pinstt train'")
+    if not p.r_floor >= 0:
+        raise ArtifactError(f"{where}: r_floor = {p.r_floor!r} must be >= 0 (the radius "
+                            "r = r_floor + r_scale * softplus(o) must be positive); retrain the "
+                            "tube with 'pinstt train'")

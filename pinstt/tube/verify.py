@@ -187,9 +187,9 @@ def _float32_tolerance(params: Any, declared: float, horizon: float,
     bound of the deployed ONNX model (pinstt.tube.float32) when that is larger, so the
     certificate covers the model the robot runs without a number the user has to guess."""
     from pinstt.tube.custody import float32_cells
-    from pinstt.tube.float32 import float32_error_bound
+    from pinstt.tube.kernels import measured_bound
 
-    bound = float32_error_bound(params, float32_cells(horizon, spacing))
+    bound, kernels = measured_bound(params, float32_cells(horizon, spacing))
     worst = bound.worst
     used = used_tolerance(declared, worst)
     return used, CheckResult(
@@ -199,7 +199,8 @@ def _float32_tolerance(params: Any, declared: float, horizon: float,
         math.isfinite(worst) and worst <= used, used, worst, used - worst,
         {"where": bound.where()}, {"declared": declared, "used": used,
                                    "cover": float(np.max(bound.cover)),
-                                   "rates": float(np.max(bound.rates))})
+                                   "rates": float(np.max(bound.rates)),
+                                   "kernel_accuracy": kernels})
 
 
 def _tracking(case: CaseConfig, spec: ir.Spec, params: Any, x0: np.ndarray, c0: np.ndarray,
