@@ -31,7 +31,9 @@ from pinstt.systems.base import ControlOutput, Measurement, TubeSample
 
 #: How K agents read a single (joint) tube radius r: ``shared`` gives every agent radius r
 #: (the paper's per-agent reading); ``joint_inner`` gives r / sqrt(K), so that every agent inside
-#: its ball puts the whole signal inside the joint ball B(c, r) of the verified tube.
+#: its ball puts the whole signal inside the joint ball B(c, r) of the verified tube. Both Stage I
+#: laws steer into that radius, and the tracking proof bounds them with it
+#: (pinstt.control.tracking.AGENT_RADII).
 AGENT_RADIUS_MODES = ("shared", "joint_inner")
 #: Stage I laws: the paper's (eqn:bdvelcon_ball) and the feedforward law the tracking proof favours
 STAGE1_LAWS = ("feedforward", "paper")
@@ -154,7 +156,8 @@ class TwoStageController:
                                float], list[float]] = self._build_single()
 
     def agent_radii(self, r: np.ndarray | float) -> np.ndarray | float:
-        """The radius each agent's Stage I uses: r itself, or r / sqrt(K) in joint_inner mode."""
+        """The radius each agent's Stage I uses: r itself, or r / sqrt(K) in joint_inner mode
+        (the same scale applies to the radius's rate)."""
         if self.groups > 1 and np.ndim(r) == 0 and self.agent_radius == "joint_inner":
             return r / math.sqrt(self.groups)
         return r
@@ -163,8 +166,9 @@ class TwoStageController:
         """Input for all R rollouts: x, v (R, m) -> u (R, m), with v_r, e_v and gamma_v(t)."""
         gamma = self.funnel.width(tube.t)
         if self.law == "feedforward":
-            v_ref = feedforward_reference(meas.x, tube.c, tube.dc, tube.r, tube.dr,
-                                          self.beta(gamma), self.groups)
+            v_ref = feedforward_reference(meas.x, tube.c, tube.dc, self.agent_radii(tube.r),
+                                          self.agent_radii(tube.dr), self.beta(gamma),
+                                          self.groups)
         else:
             v_ref = reference_velocity(meas.x, tube.c, self.agent_radii(tube.r), self.vbar,
                                        self.psi, self.groups)
@@ -195,7 +199,8 @@ class TwoStageController:
         axes = range(len(taubar))
 
         if self.law == "feedforward":
-            return _feedforward_single(psi, taubar, spread, floor, mus, groups, self.kappa)
+            return _feedforward_single(psi, taubar, spread, floor, mus, groups, self.kappa,
+                                       inv_sqrt_k if joint_inner else 1.0)
         if groups == 1 and one_mu and len(taubar) in (2, 3):
             return _unrolled_single(psi, vbar, taubar, spread, floor, mu0)
 
@@ -234,9 +239,10 @@ class TwoStageController:
 
 
 def _feedforward_single(psi: Callable[[float], float], taubar: list[float], spread: list[float],
-                        floor: list[float], mus: list[float], groups: int, kappa: float
-                        ) -> Callable[..., list[float]]:
-    """The feedforward law for one rollout on plain floats (dc and dr are needed)."""
+                        floor: list[float], mus: list[float], groups: int, kappa: float,
+                        radius_scale: float = 1.0) -> Callable[..., list[float]]:
+    """The feedforward law for one rollout on plain floats (dc and dr are needed); each agent
+    reads the radius times ``radius_scale`` (1 / sqrt(K) in joint_inner mode)."""
     exp, sqrt = math.exp, math.sqrt
     p = len(taubar)
     block = p // groups
@@ -248,6 +254,7 @@ def _feedforward_single(psi: Callable[[float], float], taubar: list[float], spre
         if dc is None:
             raise ValueError("the feedforward law needs the tube's dc/dt (and dr/dt)")
         gam = [spread[i] * exp(-mus[i] * t) + floor[i] for i in axes]
+        r, dr = r * radius_scale, dr * radius_scale
         out = []
         for k in range(groups):
             sl = range(k * block, (k + 1) * block)

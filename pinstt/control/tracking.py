@@ -32,6 +32,8 @@ from pinstt.tube.curvature import curvature_bounds
 from pinstt.tube.bounds import NetParams
 
 LAWS = ("feedforward", "paper")
+#: ``controller.agent_radius`` values the proof models (pinstt.control.controller reads the same)
+AGENT_RADII = ("shared", "joint_inner")
 #: most time cells the proof evaluates (each cell is a whole number of control steps)
 MAX_CELLS = 40_000
 #: cells of the first, coarse pass (:func:`tracking_checks`). A bound over a cell holds on each
@@ -42,6 +44,7 @@ MAX_CELLS = 40_000
 COARSE_CELLS = 8_000
 #: checks that read no cell bound (the finer pass cannot change them)
 CELL_FREE_CHECKS = frozenset({"stage1_invariance"})
+_EPS = float(np.finfo(np.float64).eps)
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,49 @@ class TrackingSetup:
     #: bound of the deployed model's error on c', r' (default: ``tolerance``, which then bounds
     #: ||c32 - c|| + |r32 - r| as well)
     rate_tolerance: float | None = None
+    #: how each agent reads the tube radius (``controller.agent_radius``): ``shared`` steers it
+    #: into r, ``joint_inner`` into r / sqrt(K); every bound below uses that agent radius
+    agent_radius: str = "shared"
+
+    def __post_init__(self) -> None:
+        """Refuse the sign assumptions every bound below makes (a clear error, not a false
+        proof): positive limits, step and funnel, 0 < q_v <= p_v, mu_v >= 0, wbar >= 0."""
+        from pinstt.errors import ConfigError
+
+        positive = {"system.velocity_limit": self.velocity_limit,
+                    "system.acceleration_limit": self.taubar, "controller.p_v": self.p_v,
+                    "controller.q_v": self.q_v, "simulation.dt": self.dt}
+        if self.law == "paper":
+            positive["controller.velocity_limit"] = self.vbar
+        for key, value in positive.items():
+            if not np.all(np.asarray(value, dtype=float) > 0):
+                raise ConfigError(f"key '{key}' must be > 0 for the tracking proof, got "
+                                  f"{np.asarray(value).tolist()}")
+        for key, value in {"controller.mu_v": self.mu_v,
+                           "system.disturbance_bound": self.w_bar,
+                           "tube.float_tolerance": self.tolerance,
+                           "rate tolerance": 0.0 if self.rate_tolerance is None
+                           else self.rate_tolerance}.items():
+            if not np.all(np.asarray(value, dtype=float) >= 0):
+                raise ConfigError(f"key '{key}' must be >= 0 for the tracking proof, got "
+                                  f"{np.asarray(value).tolist()}")
+        if np.any(self.q_v > self.p_v):
+            raise ConfigError(f"key 'controller.q_v' must be <= controller.p_v per axis, got "
+                              f"q_v={self.q_v.tolist()}, p_v={self.p_v.tolist()}")
+        if not (0 < self.mass_ratio[0] <= self.mass_ratio[1]):
+            raise ConfigError(f"key 'system.mass_ratio' must be 0 < lo <= hi, got "
+                              f"{list(self.mass_ratio)}")
+        if self.agent_radius not in AGENT_RADII:
+            raise ConfigError(f"key 'controller.agent_radius' must be one of {AGENT_RADII}, got "
+                              f"{self.agent_radius!r}")
+        if not self.psi.at_one > 0:
+            raise ConfigError(f"Psi(1) = {self.psi.at_one} must be > 0")
+
+    @property
+    def radius_scale(self) -> float:
+        """The agent radius over the tube radius: 1, or 1 / sqrt(K) for joint_inner."""
+        return 1.0 / math.sqrt(self.agents) if self.agent_radius == "joint_inner" \
+            and self.agents > 1 else 1.0
 
 
 @dataclass(frozen=True)
@@ -104,15 +150,18 @@ def _cells(horizon: float, dt: float, max_cells: int) -> tuple[np.ndarray, np.nd
 
 def cell_bounds(params: NetParams, setup: TrackingSetup, horizon: float,
                 max_cells: int = MAX_CELLS) -> CellBounds:
-    """Bound the tube and the funnel on every cell of [0, horizon]."""
+    """Bound the tube and the funnel on every cell of [0, horizon]; r and its rates are the
+    agent radius rho = s r each agent is steered into (s = ``setup.radius_scale``)."""
     lo, hi = _cells(horizon, setup.dt, max_cells)
     cb = curvature_bounds(params, lo, hi)
+    s = setup.radius_scale
     spread = setup.p_v - setup.q_v
     gamma_hi = spread * np.exp(-setup.mu_v * lo[:, None]) + setup.q_v
     gamma_lo = spread * np.exp(-setup.mu_v * hi[:, None]) + setup.q_v
     rate = setup.mu_v * spread * np.exp(-setup.mu_v * lo[:, None])
-    return CellBounds(lo, hi, cb.r_lo, cb.abs_dr, cb.abs_d2r, cb.abs_dc, cb.abs_d2c,
-                      gamma_hi, gamma_lo, rate)
+    down, up = s * (1.0 - 4 * _EPS), s * (1.0 + 4 * _EPS)  # the product's round-off, outward
+    return CellBounds(lo, hi, down * cb.r_lo, up * cb.abs_dr, up * cb.abs_d2r, cb.abs_dc,
+                      cb.abs_d2c, gamma_hi, gamma_lo, rate)
 
 
 def _agent_norm(a: np.ndarray, setup: TrackingSetup) -> np.ndarray:
@@ -194,51 +243,72 @@ def _checks_on_cells(params: NetParams, setup: TrackingSetup, horizon: float, x0
     """The tracking checks on at most ``max_cells`` cells of whole control steps."""
     b = cell_bounds(params, setup, horizon, max_cells)
     part = "tracking"
-    z0 = _agent_norm(((x0 - c0) / r0)[None, :], setup)[0]
-    zeta = max(float(np.max(z0)), 1.0 / setup.kappa) if setup.law == "feedforward" else 1.0
+    scale = setup.radius_scale
+    rho0, drho0 = scale * r0, scale * dr0  # the agent radius each agent is steered into
+    z0 = _agent_norm(((x0 - c0) / rho0)[None, :], setup)[0]
+    if setup.law == "feedforward":
+        z_max = max(float(np.max(z0)), 1.0 / setup.kappa)
+        zeta = z_max
+    else:  # the paper law's invariant is e_x < 1; its bounds need no zeta
+        z_max = max(float(np.max(z0)), _round_down(1.0 - setup.tolerance / rho0))
+        zeta = 1.0
     bound = reference_rate_bound(b, setup, zeta)
     a_r, v_err = bound["a_r"], bound["v_r_error"]
     checks: list[CheckResult] = []
 
-    # initial velocity error inside the funnel, with this law's v_r(0)
-    e0 = x0 - c0
-    if setup.law == "feedforward":
-        beta0 = _to_axes(setup.kappa * _agent_norm(setup.p_v[None, :], setup), setup)[0]
-        v_r0 = dc0 + (dr0 - beta0) * e0 / r0
-    else:
-        d = e0.reshape(setup.agents, setup.block)
-        dist = np.linalg.norm(d, axis=1, keepdims=True)
-        gain = setup.psi(dist / r0) * setup.vbar
-        v_r0 = np.where(dist > 0, -d / np.where(dist > 0, dist, 1.0) * gain, 0.0).reshape(-1)
-    ev0 = np.abs(v0 - v_r0)
-    m0 = setup.p_v - ev0 - v_err[0]
+    # every bound divides by the agent radius: it must be proven positive on every cell
     checks.append(CheckResult(
-        "initial_velocity", "|e_v(0)| = |v(0) - v_r(0)| < p_v per axis (less the error of v_r)",
-        _nan_min(m0) > 0, float(np.min(setup.p_v)), float(np.max(ev0)), _nan_min(m0), {"t": 0.0},
-        {"e_v0": ev0.tolist(), "p_v": setup.p_v.tolist(), "v_r0": v_r0.tolist()}, part))
+        "radius_positive", "the proven lower bound of the agent radius rho = "
+                           f"{'r / sqrt(K)' if scale < 1 else 'r'} is > 0 on every cell (every "
+                           "bound below divides by it)",
+        _nan_min(b.r_lo) > 0, 0.0, _nan_min(b.r_lo), _nan_min(b.r_lo), _worst(b.r_lo, b),
+        {"agent_radius": setup.agent_radius, "radius_scale": scale}, part))
+
+    # the start set: every x(0), v(0) with ||z(0)|| <= z_max, |e_v(0)| <= e_max (e_v(0) with
+    # this law's v_r(0) at x(0)); e_max leaves the error of v_r inside the funnel's start p_v
+    e_max = np.nextafter(setup.p_v - v_err[0], -np.inf)
+    v_r0 = _reference_at_start(setup, x0, c0, dc0, rho0, drho0)
+    ev0 = np.abs(v0 - v_r0)
+    m0 = np.minimum(e_max - ev0, e_max)
+    start_set = _start_set(setup, z_max, e_max, c0, dc0, rho0, drho0, z0, ev0, v_r0)
+    checks.append(CheckResult(
+        "initial_velocity", "the start set |e_v(0)| <= e_max = p_v less the error of v_r lies in "
+                            "the funnel (e_max > 0) and holds the declared start: "
+                            "|v(0) - v_r(0)| <= e_max per axis",
+        _nan_min(m0) >= 0 and _nan_min(e_max) > 0, float(np.min(e_max)), float(np.max(ev0)),
+        _nan_min(m0), {"t": 0.0},
+        {"e_v0": ev0.tolist(), "e_max": e_max.tolist(), "p_v": setup.p_v.tolist(),
+         "v_r0": v_r0.tolist()}, part))
 
     # Stage I: the position stays in the tube while e_v stays in its funnel
     if setup.law == "feedforward":
         checks.append(CheckResult(
-            "stage1_invariance", "zeta = max(||x0 - c(0)|| / r(0), 1 / kappa) < 1: ||x - c|| <= "
-                                 "zeta r for all t while |e_v| <= gamma_v (feedforward law)",
+            "stage1_invariance", "zeta = z_max = max(max_k ||x0_k - c_k(0)|| / rho(0), 1 / kappa) "
+                                 "< 1: ||x - c|| <= zeta rho for all t while |e_v| <= gamma_v "
+                                 "(feedforward law)",
             zeta < 1.0, 1.0, zeta, 1.0 - zeta, {"t": 0.0},
             {"kappa": setup.kappa, "z0_per_agent": z0.tolist()}, part))
         vmargin = setup.velocity_limit[None, :] - bound["velocity"]
         checks.append(CheckResult(
-            "feas1", "velocity |v_i| <= |c_i'| + (|r'| + beta) zeta + gamma_i <= velocity_limit_i "
-                     "on every cell (the feedforward law's eqn:feas1)",
+            "feas1", "velocity |v_i| <= |c_i'| + (|rho'| + beta) zeta + gamma_i <= "
+                     "velocity_limit_i on every cell (the feedforward law's eqn:feas1)",
             _nan_min(vmargin) > 0, float(np.min(setup.velocity_limit)),
             float(np.max(bound["velocity"])), _nan_min(vmargin), _worst(vmargin, b),
             {"max_velocity_per_axis": bound["velocity"].max(axis=0).tolist(),
              "velocity_limit": setup.velocity_limit.tolist()}, part))
     else:
+        checks.append(CheckResult(
+            "stage1_invariance", "e_x(0) = max_k ||x0_k - c_k(0)|| / rho(0) <= z_max < 1: the "
+                                 "paper law keeps e_x < 1 while feas1 holds",
+            float(np.max(z0)) <= z_max < 1.0, z_max, float(np.max(z0)),
+            min(z_max - float(np.max(z0)), 1.0 - z_max), {"t": 0.0},
+            {"z0_per_agent": z0.tolist()}, part))
         need = (_agent_norm(b.abs_dc, setup) + b.abs_dr[:, None]
-                + _agent_norm(b.gamma_hi, setup))
+                + _agent_norm(b.gamma_hi + v_err, setup))
         f1 = setup.psi.at_one * setup.vbar - need
         checks.append(CheckResult(
-            "feas1", "Psi(1) vbar > ||c'|| + |r'| + ||gamma_v|| on every cell (eqn:feas1 with "
-                     "proven rates, per agent)",
+            "feas1", "Psi(1) vbar > ||c'|| + |rho'| + ||gamma_v + error of v_r|| on every cell "
+                     "(eqn:feas1 with proven rates, per agent)",
             _nan_min(f1) > 0, float(np.max(need)), setup.psi.at_one * setup.vbar, _nan_min(f1),
             _worst(f1, b), {"v_bar": setup.vbar, "L_c": l_c, "L_r": l_r}, part))
 
@@ -265,15 +335,61 @@ def _checks_on_cells(params: NetParams, setup: TrackingSetup, horizon: float, x0
         _nan_min(sd) > 0 and _nan_min(f2) > 0, 0.0, _nan_min(sd), _nan_min(sd), _worst(sd, b),
         {"dt": setup.dt, "drift_margin": _nan_min(s2), "one_step_margin": _nan_min(s3)}, part))
 
-    summary = {"law": setup.law, "zeta": zeta, "kappa": setup.kappa if setup.law == "feedforward"
-               else None, "a_r_bar_proven": a_r.max(axis=0).tolist(), "dt": setup.dt,
+    summary = {"law": setup.law, "agent_radius": setup.agent_radius, "zeta": zeta,
+               "kappa": setup.kappa if setup.law == "feedforward" else None,
+               "a_r_bar_proven": a_r.max(axis=0).tolist(), "dt": setup.dt,
                "cells": int(b.t_lo.size), "mass_ratio": [m_lo, m_hi],
-               "w_bar": setup.w_bar.tolist()}
+               "w_bar": setup.w_bar.tolist(), "start_set": start_set}
     if setup.declared_a_r_bar is not None:
         declared = np.broadcast_to(setup.declared_a_r_bar, a_r.shape[1:])
         summary["a_r_bar_declared"] = declared.tolist()
         summary["a_r_bar_declared_holds"] = bool(np.all(declared >= a_r.max(axis=0)))
     return checks, summary
+
+
+def _round_down(x: float, digits: int = 4) -> float:
+    """x rounded down to ``digits`` significant digits (a number a person reads)."""
+    if not (math.isfinite(x) and x > 0):
+        return x
+    step = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return math.floor(x / step) * step * (1.0 - 4 * _EPS)
+
+
+def _reference_at_start(setup: TrackingSetup, x0: np.ndarray, c0: np.ndarray, dc0: np.ndarray,
+                        rho0: float, drho0: float) -> np.ndarray:
+    """v_r(0) of the law at x0 (the agent radius rho0 and its rate drho0)."""
+    e0 = x0 - c0
+    if setup.law == "feedforward":
+        beta0 = _to_axes(setup.kappa * _agent_norm(setup.p_v[None, :], setup), setup)[0]
+        return dc0 + (drho0 - beta0) * e0 / rho0
+    d = e0.reshape(setup.agents, setup.block)
+    dist = np.linalg.norm(d, axis=1, keepdims=True)
+    gain = setup.psi(dist / rho0) * setup.vbar
+    return np.where(dist > 0, -d / np.where(dist > 0, dist, 1.0) * gain, 0.0).reshape(-1)
+
+
+def _start_set(setup: TrackingSetup, z_max: float, e_max: np.ndarray, c0: np.ndarray,
+               dc0: np.ndarray, rho0: float, drho0: float, z0: np.ndarray, ev0: np.ndarray,
+               v_r0: np.ndarray) -> dict[str, Any]:
+    """The set of starts the tracking proof covers, as the certificate states it.
+
+    ``velocity_box`` is a plain inner box of it in v(0): |v_i(0) - centre_i| <= half_width_i
+    for any x(0) of the position ball, since |v_r,i(0) - centre_i| is at most
+    |rho'(0) - beta(0)| z_max (feedforward, centre c'(0)) or Psi(z_max) vbar (paper, centre 0).
+    """
+    if setup.law == "feedforward":
+        beta0 = _to_axes(setup.kappa * _agent_norm(setup.p_v[None, :], setup), setup)[0]
+        centre, spread = dc0, np.abs(drho0 - beta0) * z_max
+    else:
+        centre, spread = np.zeros_like(dc0), np.full_like(dc0, setup.psi(z_max) * setup.vbar)
+    return {"label": "proven",
+            "statement": "tracking is proven for every start x(0), v(0) with "
+                         "max_k ||x_k(0) - c_k(0)|| <= z_max * rho(0) and "
+                         "|v_i(0) - v_r,i(0)| <= e_max_i on every axis (v_r(0) of the law at x(0))",
+            "z_max": z_max, "e_max": e_max.tolist(), "rho0": rho0, "c0": c0.tolist(),
+            "position_radius": z_max * rho0,
+            "velocity_box": {"centre": centre.tolist(), "half_width": (e_max - spread).tolist()},
+            "declared_start": {"z0": z0.tolist(), "e_v0": ev0.tolist(), "v_r0": v_r0.tolist()}}
 
 
 def _axes(value: Any, m: int, block: int, key: str, where: Any) -> np.ndarray:
@@ -323,6 +439,10 @@ def tracking_setup(case: Any, spec: Any) -> TrackingSetup:
     vbar = float(np.min(_axes(ctrl.get("velocity_limit", system["velocity_limit"]), m, block,
                               "controller.velocity_limit", where)))
     declared = ctrl.get("a_r_bar")
+    agent_radius = ctrl.get("agent_radius", "shared")
+    if agent_radius not in AGENT_RADII:
+        raise ConfigError(f"{where}: key 'controller.agent_radius' must be one of {AGENT_RADII}, "
+                          f"got {agent_radius!r}")
     return TrackingSetup(
         law=law, psi=psi, consts=psi.constants(), vbar=vbar, kappa=kappa, velocity_limit=vel,
         taubar=_axes(system["acceleration_limit"], m, block, "system.acceleration_limit", where),
@@ -334,4 +454,5 @@ def tracking_setup(case: Any, spec: Any) -> TrackingSetup:
         mass_ratio=mass_ratio_range(system, where), dt=float(case.simulation["dt"]),
         tolerance=float(case.tube["float_tolerance"]), agents=agents, block=block,
         declared_a_r_bar=None if declared is None else _axes(declared, m, block,
-                                                             "controller.a_r_bar", where))
+                                                             "controller.a_r_bar", where),
+        agent_radius=agent_radius)
