@@ -29,7 +29,9 @@ FORMAT_VERSIONS: dict[str, int] = {
     "tube": 2,  # 1 was a torch file (tube.pt); 2 is tube.npz, read without torch
     # 2: the tracking proof runs on coarse cells first (its margins and cells differ from 1's,
     # so export's re-derivation would refuse a version-1 certificate as made by another pinstt)
-    "certificate": 2,
+    # 3: the tracking part states its start set, the agent radius and radius_positive; the
+    # float32 check records the measured kernel accuracy; every number carries a label
+    "certificate": 3,
     "onnx": 1,
     "simulation": 1,
     "log": 1,

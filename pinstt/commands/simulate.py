@@ -28,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", type=float, help="control step in s (default: simulation.dt)")
     parser.add_argument("--quiet", action="store_true",
                         help="no progress of the closed loop (shown for more than one rollout)")
+    parser.add_argument("--substeps", type=int, default=None,
+                        help="checks of the guarantee per control step over continuous time "
+                             "(default 8; 1: the control samples only)")
     parser.add_argument("--uncertified", action="store_true",
                         help="run a tube not certified for this case (the log and summary are "
                              "labelled UNCERTIFIED)")
@@ -66,6 +69,11 @@ def run(args: argparse.Namespace) -> int:
     if args.dt is not None and not spec.horizon / MAX_SIM_STEPS <= args.dt <= spec.horizon:
         raise ConfigError(f"--dt {args.dt:g}: expected a step in [{spec.horizon / MAX_SIM_STEPS:g}, "
                           f"{spec.horizon:g}] s (at most {MAX_SIM_STEPS} steps over the horizon)")
+    from pinstt.sim.continuous import SUBSTEPS
+
+    substeps = SUBSTEPS if args.substeps is None else args.substeps
+    if not 1 <= substeps <= 1000:
+        raise ConfigError(f"--substeps {substeps}: expected 1 to 1000 checks per step")
     dt = float(case.simulation["dt"] if args.dt is None else args.dt)
     rollouts = int(case.simulation["rollouts"] if args.rollouts is None else args.rollouts)
     tube = TubeModel(args.tube, case=args.case, uncertified=args.uncertified)
@@ -88,7 +96,9 @@ def run(args: argparse.Namespace) -> int:
                               rollouts=rollouts, robustness_fn=rho,
                               regions_for_scene=dict(spec.regions),
                               lipschitz=(float(case.tube["L_c"]), float(case.tube["L_r"])),
-                              progress=lambda done, total: bar.set(done))
+                              progress=lambda done, total: bar.set(done),
+                              reference=tube.evaluate_float64 if tube.certified else None,
+                              substeps=substeps, float32_bound=tube.float32_bound)
     from pinstt.sim.guarantee import coverage, judge
     from pinstt.stl.roles import region_roles
 
@@ -136,6 +146,17 @@ def format_summary(mcap_path: Path, scenario: str, s: dict) -> str:
     ]
     if step:
         lines.append(f"  controller: {step['median']:.2f} us/step median, {step['p99']:.2f} p99")
+    cont = s.get("continuous")
+    if cont:
+        fun_c = cont["funnel"] or {}
+        lines.append(f"  continuous time ({cont['method']}, {cont['substeps']} per step, float64 "
+                     f"tube): {cont['tube']['exits']} exits, min margin "
+                     f"{cont['tube']['min_margin']:.4g} m, lower bound between checks "
+                     f"{cont['tube']['continuous_lower_bound']:.4g} m"
+                     + (f"; max |e_v|/gamma_v {fun_c['max_abs_e_v_over_gamma']:.3g}"
+                        if fun_c else "")
+                     + f"; float32 error {cont['float32']['max_cover_error']:.3g} "
+                       f"(proven <= {cont['float32']['proven_bound']:.3g})")
     g = s.get("guarantee")
     if g:
         if g["stress_test"]:

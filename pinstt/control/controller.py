@@ -165,15 +165,20 @@ class TwoStageController:
     def __call__(self, tube: TubeSample, meas: Measurement) -> ControlOutput:
         """Input for all R rollouts: x, v (R, m) -> u (R, m), with v_r, e_v and gamma_v(t)."""
         gamma = self.funnel.width(tube.t)
-        if self.law == "feedforward":
-            v_ref = feedforward_reference(meas.x, tube.c, tube.dc, self.agent_radii(tube.r),
-                                          self.agent_radii(tube.dr), self.beta(gamma),
-                                          self.groups)
-        else:
-            v_ref = reference_velocity(meas.x, tube.c, self.agent_radii(tube.r), self.vbar,
-                                       self.psi, self.groups)
+        v_ref = self.reference(tube, meas.x, gamma)
         e_v = meas.v - v_ref
         return ControlOutput(funnel_input(e_v, gamma, self.taubar, self.psi), v_ref, e_v, gamma)
+
+    def reference(self, tube: TubeSample, x: np.ndarray,
+                  gamma: np.ndarray | None = None) -> np.ndarray:
+        """Stage I's reference velocity v_r (R, m) at positions x (R, m) for the tube sample."""
+        if self.law == "feedforward":
+            gamma = self.funnel.width(tube.t) if gamma is None else gamma
+            return feedforward_reference(x, tube.c, tube.dc, self.agent_radii(tube.r),
+                                         self.agent_radii(tube.dr), self.beta(gamma),
+                                         self.groups)
+        return reference_velocity(x, tube.c, self.agent_radii(tube.r), self.vbar, self.psi,
+                                  self.groups)
 
     def beta(self, gamma: np.ndarray) -> np.ndarray:
         """(K,) feedforward feedback rate: kappa times each agent's funnel width ||gamma_v||."""

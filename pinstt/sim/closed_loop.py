@@ -126,7 +126,10 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
              *, rollouts: int = 1, robustness_fn: RobustnessFn | None = None,
              keep_rollouts: int | None = None, a_r_bar: Any = None,
              time_single: bool = True,
-             progress: Callable[[int, int], None] | None = None) -> SimulationResult:
+             progress: Callable[[int, int], None] | None = None,
+             reference: Any = None, substeps: int = 1,
+             lipschitz: tuple[float, float] | None = None,
+             float32_bound: float | None = None) -> SimulationResult:
     """Drive ``rollouts`` copies of ``plant`` through ``tube`` with ``controller`` for t_final s.
 
     Parameters
@@ -143,6 +146,10 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
     time_single: also time the controller's single-rollout fast path (``controller.single``,
         if it has one) on rollout 0 at every step, and check it agrees with the batched law.
     progress: ``f(steps done, steps in all)``, called every PROGRESS_EVERY steps and at the end.
+    reference: the certified float64 tube (``t -> (c, r, dc, dr)``): with it the run is also
+        checked over continuous time (:mod:`pinstt.sim.continuous`, ``substeps`` checks per
+        step, the proven ``lipschitz`` = (L_c, L_r) between them, the float32 model against
+        ``float32_bound``); the summary's ``continuous`` entry says how.
     """
     t = time_grid(t_final, dt)
     c, r, dc, dr = evaluate_tube(tube, t)
@@ -180,9 +187,20 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
     ev0_ratio = 0.0
     dq_k = None  # joint speeds (T, keep, joints) of a plant that measures them (the arm)
     perf = time.perf_counter_ns
+    check = None
+    if reference is not None:
+        from pinstt.sim.continuous import ContinuousCheck
+
+        check = ContinuousCheck(reference, t, substeps, groups, rollouts,
+                                lipschitz or (0.0, 0.0), float32_bound)
+        check.float32_error(c, r, dc, dr)
+    prev = None
 
     for k in range(n_t):
         meas = plant.measure()
+        if check is not None and prev is not None:
+            check.step(k - 1, plant, controller, prev.x, prev.v, meas.x, meas.v)
+        prev = meas
         sample = TubeSample(float(t[k]), c[k], r[k] if r.ndim == 2 else float(r[k]), dc[k],
                             dr[k] if dr.ndim == 2 else float(dr[k]))
         t0 = perf()
@@ -257,6 +275,7 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
                    "per_rollout_step_us": float(np.median(ctl_ns)) * 1e-3 / rollouts,
                    "single_rollout_step_us": None if single_ns is None else _stats_us(single_ns),
                    "single_vs_batched_max_abs_diff": None if single_ns is None else single_err},
+        "continuous": None if check is None else check.summary(),
         "stl": None if rho is None else {
             "robustness": rho.tolist(), "satisfied": (rho > 0).tolist(),
             "satisfied_count": int(np.sum(rho > 0)), "unsatisfied": int(np.sum(rho <= 0)),

@@ -4,7 +4,9 @@ A run is *covered* when its scenario stays inside the declared model class (dist
 per axis <= system.disturbance_bound, no position disturbance, mass ratio inside
 system.mass_ratio) and runs at the certified control step. Anything else is a *stress test*:
 reported, never failed. A covered run of a tube whose tracking is proven must stay in the tube,
-inside its funnel and within |u| <= ubar; otherwise ``pinstt simulate`` exits 5.
+inside its funnel and within |u| <= ubar, over continuous time where the run was checked
+between samples (the summary's ``continuous`` entry, against the certified float64 network),
+and its float32 model within the proven error bound; otherwise ``pinstt simulate`` exits 5.
 """
 
 from __future__ import annotations
@@ -60,7 +62,21 @@ def judge(summary: Mapping[str, Any], tracking_proven: bool, reasons: list[str])
     if summary["funnel"]["rollouts_outside"]:
         broken.append(f"left the velocity funnel in "
                       f"{plural(summary['funnel']['rollouts_outside'], 'rollout')} (max |e_v|/gamma_v {summary['funnel']['max_abs_e_v_over_gamma']:.3g})")
+    cont = summary.get("continuous")
+    if cont:
+        if cont["tube"]["exits"]:
+            broken.append(f"left the float64 tube between samples in "
+                          f"{plural(cont['tube']['exits'], 'rollout')} (min margin {cont['tube']['min_margin']:.4g} m)")
+        fun = cont.get("funnel")
+        if fun and fun["rollouts_outside"]:
+            broken.append(f"left the velocity funnel (float64 v_r) between samples in "
+                          f"{plural(fun['rollouts_outside'], 'rollout')} (max |e_v|/gamma_v "
+                          f"{fun['max_abs_e_v_over_gamma']:.3g})")
+        if cont["float32"]["within"] is False:
+            broken.append(f"the float32 model's error {cont['float32']['max_cover_error']:.3g} "
+                          f"exceeds its proven bound {cont['float32']['proven_bound']:.3g}")
     covered = tracking_proven and not reasons
+    checked = cont["how"] if cont else "the control samples only, against the float32 model"
     return {"tracking_proven": tracking_proven, "covered_by_proof": covered,
             "stress_test": bool(reasons), "outside_model_class": reasons, "broken": broken,
-            "violated": bool(covered and broken)}
+            "violated": bool(covered and broken), "checked": checked}

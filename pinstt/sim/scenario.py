@@ -106,7 +106,9 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
                  regions_for_scene: Mapping[str, Any] | None = None, *,
                  lipschitz: tuple[float, float] | None = None,
                  keep_rollouts: int | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> SimulationResult:
+                 progress: Callable[[int, int], None] | None = None,
+                 reference: Any = None, substeps: int = 1,
+                 float32_bound: float | None = None) -> SimulationResult:
     """Simulate one scenario of a case.
 
     Parameters
@@ -123,6 +125,8 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
     lipschitz: declared (L_c, L_r) for the feas1 report (default: rates observed on the grid).
     keep_rollouts: rollouts with full per-step records (default all).
     progress: ``f(steps done, steps in all)``, called as the closed loop advances.
+    reference, substeps, float32_bound: the certified float64 tube for the continuous-time
+        check (:func:`pinstt.sim.closed_loop.simulate`; ``lipschitz`` bounds it between checks).
 
     Returns the :class:`SimulationResult`; its summary has a ``feasibility`` entry.
     """
@@ -136,7 +140,9 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
     controller = plant.make_controller(controller_cfg)
     result = simulate(tube, plant, controller, float(t_final), dt, rollouts=rollouts,
                       robustness_fn=robustness_fn, keep_rollouts=keep_rollouts,
-                      a_r_bar=controller_cfg.get("a_r_bar"), progress=progress)
+                      a_r_bar=controller_cfg.get("a_r_bar"), progress=progress,
+                      reference=reference, substeps=substeps, lipschitz=lipschitz,
+                      float32_bound=float32_bound)
     result.regions = regions_for_scene
     tube_stats = result.summary["tube"]
     result.summary["feasibility"] = feasibility(

@@ -80,8 +80,16 @@ class DoubleIntegrator:
         """Exact zero-order-hold step of all rollouts under u (R, n)."""
         d1, d2 = self.disturbance.sample(t, self.x, None if tube is None else tube.c)
         acc = u / self.mass_ratio + d2
+        self._last = (self.x, self.v + d1, self.v, acc)
         self.x = self.x + (self.v + d1) * dt + (0.5 * dt * dt) * acc
         self.v = self.v + acc * dt
+
+    def within_step(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact positions, velocities and position rates (F, R, n) at the times t + s (s (F,)
+        in [0, dt]) of the last step: its held input and disturbance make them closed-form."""
+        x, rate, v, acc = self._last
+        s = np.asarray(s, dtype=float)[:, None, None]
+        return x + rate * s + 0.5 * acc * s * s, v + acc * s, rate + acc * s
 
     def make_controller(self, controller_cfg: Mapping[str, Any]) -> TwoStageController:
         """The paper's two-stage controller with this plant's limits."""

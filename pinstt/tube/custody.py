@@ -106,6 +106,10 @@ class Custody:
     float32_bound: float
     #: the re-derived certificate's tracking verdict (never read from the metadata)
     tracking_proven: bool = False
+    #: the certified float64 network (what the guarantees are about)
+    net: NetParams | None = None
+    #: the re-derived certificate's tracking part
+    tracking: dict[str, Any] | None = None
 
 
 def check_onnx(path: Path, data: bytes, metadata: dict[str, str], case_path: Path) -> Custody:
@@ -156,7 +160,7 @@ def check_onnx(path: Path, data: bytes, metadata: dict[str, str], case_path: Pat
         raise CertificateError(f"{path}: the float32 error bound {bound.worst:.3g} exceeds the "
                                f"tolerance {tol:.3g} of {case_path} by {bound.worst - tol:.3g}")
     tracking = fresh.certificate.get("tracking") or {}
-    return Custody(case_path, bound.worst, bool(tracking.get("proven")))
+    return Custody(case_path, bound.worst, bool(tracking.get("proven")), net, tracking)
 
 
 def float32_cells(horizon: float, grid_spacing: float) -> int:

@@ -106,12 +106,16 @@ class TubeModel:
         self.float32_bound: float | None = None
         #: the re-derived tracking verdict (False when unchecked)
         self.tracking_proven = False
+        #: the certified float64 network and the re-derived tracking part (None unchecked)
+        self.certified_net: Any = None
+        self.tracking: dict[str, Any] | None = None
         if not uncertified:
             from pinstt.tube.custody import check_onnx
 
             custody = check_onnx(self.path, data, self.metadata, Path(case))
             self.certified, self.float32_bound = True, custody.float32_bound
             self.tracking_proven = custody.tracking_proven
+            self.certified_net, self.tracking = custody.net, custody.tracking
 
         shape = outputs["c"].shape
         static_dim = shape[1] if len(shape) == 2 and isinstance(shape[1], int) else None
@@ -187,6 +191,14 @@ class TubeModel:
                 dr.astype(np.float64).reshape(shape))
 
     __call__ = evaluate
+
+    def evaluate_float64(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The certified float64 network at t (N,): (c, r, dc, dr), what the proofs are about."""
+        if self.certified_net is None:
+            raise ArtifactError(f"{self.path}: no certified network (loaded --uncertified)")
+        from pinstt.tube.bounds import evaluate
+
+        return evaluate(self.certified_net, np.asarray(t, dtype=np.float64))
 
     def __repr__(self) -> str:
         """Short description: file, dimension, horizon."""
