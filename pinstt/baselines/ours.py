@@ -97,7 +97,7 @@ def synthesise(case: str, specs: str | Path = "specs",
     stored_path = Path(artifacts, case, "tube.npz")
     same = same_weights(params, load_tube(stored_path)[0]) if stored_path.exists() else None
     return {"seconds": seconds, "total": float(sum(seconds.values())),
-            "certified": bool(result.passed), "same_tube": same}
+            "certified": bool(result.passed), "same_tube": same, "params": params}
 
 
 def simulate(case: str, scenario: dict[str, Any] | str = "nominal", specs: str | Path = "specs",

@@ -36,10 +36,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def tracking_metadata(cert: dict) -> str:
     """The certificate's tracking verdict in one plain line for the ONNX metadata."""
+    from pinstt.control.tracking import start_set_line
+
     tr = cert.get("tracking") or {}
     if tr.get("proven"):
         return (f"proven ({tr.get('law')} law, dt {tr.get('dt')} s, wbar {tr.get('w_bar')}, "
-                f"mass ratio {tr.get('mass_ratio')}, |dv_r/dt| <= {tr.get('a_r_bar_proven')})")
+                f"mass ratio {tr.get('mass_ratio')}, |dv_r/dt| <= {tr.get('a_r_bar_proven')}); "
+                f"{start_set_line(tr.get('start_set'))}")
     short = "; ".join(f"{f['name']} short by {-float(f['margin']):.4g}"
                       for f in tr.get("failed", []) if isinstance(f.get("margin"), (int, float)))
     return f"NOT proven ({tr.get('reason') or short or 'no tracking part'})"

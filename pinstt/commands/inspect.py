@@ -177,8 +177,11 @@ def verdicts(rows: list[dict[str, Any]]) -> list[str]:
         try:
             if path.suffix == ".onnx":
                 props = _onnx_props(read_input(path, "artifact"))
-                out.append(f"{path}: tracking "
-                           f"{props.get('tracking', 'not stated (older export)')[:300]}")
+                verdict, _, start = props.get("tracking", "not stated (older export)").partition(
+                    "; start set")
+                out.append(f"{path}: tracking {verdict[:300]}")
+                if start:
+                    out.append(f"{path}: start set{start[:300]}")
             elif row["meta"].get("kind") == "certificate":
                 cert = json.loads(read_input(path, "certificate", limit=JSON_LIMIT))
                 tr = cert.get("tracking") if isinstance(cert, dict) else None
@@ -188,6 +191,10 @@ def verdicts(rows: list[dict[str, Any]]) -> list[str]:
                 out.append(f"{path}: tube {'CERTIFIED' if cert.get('passed') is True else 'NOT certified'}"
                            f"; tracking {'PROVEN' if tr.get('proven') is True else 'NOT proven'}"
                            f"{' (' + why + ')' if tr.get('proven') is not True and why else ''}")
+                if tr.get("proven") is True and isinstance(tr.get("start_set"), dict):
+                    from pinstt.control.tracking import start_set_line
+
+                    out.append(f"{path}: {start_set_line(tr['start_set'])[:300]}")
         except (ArtifactError, ValueError, KeyError, TypeError, RecursionError):
             continue  # the chain above already said what it could
         except Exception:  # noqa: BLE001 - protobuf's DecodeError and others

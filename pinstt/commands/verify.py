@@ -48,8 +48,11 @@ def tracking_line(v: Verification) -> str:
     if v.tracking_proven:
         a_r = v.tracking.get("a_r_bar_proven")
         extra = f"; proven |dv_r/dt| <= {max(a_r):.4g}" if a_r else ""
+        from pinstt.control.tracking import start_set_line
+
         return (f"tracking: PROVEN ({law} law, dt = {v.tracking.get('dt')} s, model class "
-                f"wbar = {v.tracking.get('w_bar')}, mass ratio {v.tracking.get('mass_ratio')}{extra})")
+                f"wbar = {v.tracking.get('w_bar')}, mass ratio {v.tracking.get('mass_ratio')}{extra})"
+                f"\n  {start_set_line(v.tracking.get('start_set'))}")
     short = ", ".join(f"{c.name} short by {-c.margin:.4g}" for c in v.failed("tracking"))
     reason = v.tracking.get("reason")
     return f"tracking: NOT PROVEN ({law} law): {reason or short}"

@@ -392,6 +392,21 @@ def _start_set(setup: TrackingSetup, z_max: float, e_max: np.ndarray, c0: np.nda
             "declared_start": {"z0": z0.tolist(), "e_v0": ev0.tolist(), "v_r0": v_r0.tolist()}}
 
 
+def start_set_line(start: dict[str, Any] | None) -> str:
+    """The start set in one line a person reads (verify, inspect, the ONNX metadata)."""
+    if not isinstance(start, dict) or "z_max" not in start:
+        return "start set: not stated"
+    fmt = lambda xs: "[" + ", ".join(f"{float(x):.4g}" for x in xs) + "]"  # noqa: E731
+    box = start.get("velocity_box") or {}
+    half = box.get("half_width") or []
+    plain = (f"; e.g. any v(0) with |v(0) - {fmt(box['centre'])}| <= {fmt(half)}"
+             if half and min(half) > 0 else
+             "; no plain velocity box: v(0) must follow v_r(0) at x(0)")
+    return (f"start set (proven): ||x_k(0) - c_k(0)|| <= {start['position_radius']:.4g} "
+            f"(z_max {start['z_max']:.4g} of rho(0) {start['rho0']:.4g}) and "
+            f"|v(0) - v_r(0)| <= {fmt(start['e_max'])}{plain}")
+
+
 def _axes(value: Any, m: int, block: int, key: str, where: Any) -> np.ndarray:
     """A setting as (m,): a scalar, m values, or one agent's ``block`` values for every agent."""
     from pinstt.errors import ConfigError

@@ -24,6 +24,7 @@ from pinstt.inputs import read_input, strip_bom
 from pinstt.stl import ir
 from pinstt.tube.bounds import NetParams, net_params
 from pinstt.tube.checks import _finite
+from pinstt.tube.labels import table as label_table
 from pinstt.tube.verify import Verification
 
 if TYPE_CHECKING:
@@ -77,6 +78,7 @@ def build_certificate(result: Verification, spec: ir.Spec, case: CaseConfig, met
                  "checks": [c.name for c in result.checks if c.part == "tube"]},
         "tracking": tracking_verdict(result),
         "paper_condition": result.paper_condition,
+        "labels": label_table(),
     }
 
 
