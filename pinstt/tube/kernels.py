@@ -9,10 +9,11 @@ output with a float64 reference. A binade's result is the largest ratio of the e
 bound of the reference's own error) to the modelled accuracy.
 
 Results are cached per binade under the user cache folder (platformdirs; ``XDG_CACHE_HOME`` on
-Linux), in one file per installation: the key is the onnxruntime version, the sha256 of its
-native libraries, the CPU's model and instruction-set flags (onnxruntime picks kernels by
-them), numpy's version and :data:`METHOD`. A file whose key or content digest does not match is
-ignored and measured again.
+Linux), in one file per installation: the key is the onnxruntime version, the name, size and
+modification time of each of its native libraries, the CPU's model and instruction-set flags
+(onnxruntime picks kernels by them), numpy's version, the accuracy model and :data:`METHOD`.
+A file whose key or content digest does not match is ignored and measured again;
+``PINSTT_KERNEL_CACHE=off`` measures every time. onnxruntime is imported only to measure.
 """
 
 from __future__ import annotations
@@ -175,13 +176,33 @@ def _measure_binade(kernel: str, session: Any, mant: np.ndarray, bid: int) -> li
     return [worst, worst_abs]
 
 
+def _ort_root() -> Path:
+    """onnxruntime's package folder, found without importing it (verify must not load it when
+    the cache already holds what it needs)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("onnxruntime")
+    if spec is None or not spec.submodule_search_locations:
+        raise ImportError("onnxruntime is not installed")
+    return Path(list(spec.submodule_search_locations)[0])
+
+
 def _native_libraries() -> list[Path]:
     """onnxruntime's compiled libraries (what computes the kernels)."""
-    import onnxruntime
+    return sorted(p for p in (_ort_root() / "capi").glob("*")
+                  if p.suffix in (".so", ".dylib", ".pyd", ".dll") or ".so." in p.name)
 
-    root = Path(onnxruntime.__file__).parent
-    return sorted(p for p in root.rglob("*") if p.suffix in (".so", ".dylib", ".pyd", ".dll")
-                  or ".so." in p.name)
+
+def ort_version() -> str:
+    """The installed onnxruntime's version (from its distribution metadata, no import)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    for dist in ("onnxruntime", "onnxruntime-gpu"):
+        try:
+            return version(dist)
+        except PackageNotFoundError:
+            continue
+    return "unknown"
 
 
 def _cpu() -> str:
@@ -199,20 +220,23 @@ def _cpu() -> str:
 
 
 @functools.lru_cache(maxsize=1)
-def installation_key() -> dict[str, str]:
-    """What the measurement depends on: onnxruntime (version, library hashes), CPU, numpy."""
-    import onnxruntime
-
-    digest = hashlib.sha256()
-    for lib in _native_libraries():
-        with lib.open("rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                digest.update(block)
-    return {"method": str(METHOD), "onnxruntime": onnxruntime.__version__,
-            "onnxruntime_libraries_sha256": digest.hexdigest(),
+def _installation() -> dict[str, str]:
+    """onnxruntime (version; each native library's name, size and modification time: a
+    reinstalled or rebuilt onnxruntime is measured again), the CPU, numpy."""
+    files = [f"{p.name}:{p.stat().st_size}:{p.stat().st_mtime_ns}" for p in _native_libraries()]
+    return {"method": str(METHOD), "onnxruntime": ort_version(),
+            "onnxruntime_libraries": hashlib.sha256("|".join(files).encode()).hexdigest(),
             "machine": platform.machine(),
-            "cpu_sha256": hashlib.sha256(_cpu().encode()).hexdigest(),
+            "cpu": hashlib.sha256(_cpu().encode()).hexdigest(),
             "numpy": np.__version__}
+
+
+def installation_key() -> dict[str, str]:
+    """What a cached measurement depends on: the installation and the accuracy model the ratios
+    are measured against (pinstt.tube.float32.FUNC_ACCURACY)."""
+    from pinstt.tube.float32 import FUNC_ACCURACY
+
+    return {**_installation(), "model": json.dumps(FUNC_ACCURACY, sort_keys=True)}
 
 
 def key_id(key: dict[str, str]) -> str:
@@ -335,8 +359,6 @@ def measured_bound(net: Any, cells: int) -> tuple[Any, dict[str, Any]]:
     until the model holds on all of them. Returns the bound and the record for the certificate;
     where no finite model holds, the bound is infinite (the float32 check then fails).
     """
-    import onnxruntime
-
     from pinstt.tube.float32 import FUNC_ACCURACY, float32_error_bound
 
     factors = {k: 1.0 for k in FUNC_ACCURACY}
@@ -361,7 +383,7 @@ def measured_bound(net: Any, cells: int) -> tuple[Any, dict[str, Any]]:
         "how": "each kernel run by this onnxruntime on every float32 input of every binade "
                "meeting the range of computed inputs the bound needs, against a float64 "
                "reference (pinstt.tube.kernels)",
-        "onnxruntime": onnxruntime.__version__, "installation": key_id(installation_key()),
+        "onnxruntime": ort_version(), "installation": key_id(installation_key()),
         "holds": holds, "kernels": {}}
     for k, m in found.items():
         entry = m.as_json()
