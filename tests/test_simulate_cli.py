@@ -50,11 +50,31 @@ def test_benchmark_closed_loop_monte_carlo_and_plot(case_copy, tmp_path) -> None
     summary = _simulate(yml, onnx, "disturbed", tmp_path, "--rollouts", "20")
     assert summary["rollouts"] == 20
     _assert_guarantees(summary)
+    # the guarantee was checked over continuous time against the float64 network
+    cont = summary["continuous"]
+    assert cont["method"] == "sub-sampled" and cont["substeps"] == 8
+    assert cont["tube"]["exits"] == 0 and cont["tube"]["continuous_lower_bound"] > 0
+    assert cont["funnel"]["rollouts_outside"] == 0 and cont["float32"]["within"] is True
+    assert summary["guarantee"]["covered_by_proof"] and "interior times" in summary["guarantee"]["checked"]
     mcap = tmp_path / "sim" / "disturbed.mcap"
     topics = read_topics(mcap)
     assert {"/state", "/control", "/tube", "/margin", "/funnel", "/scene"} <= set(topics)
     assert main(["plot", str(mcap), "-o", str(tmp_path / "fig")]) == 0
     assert sorted(p.name for p in (tmp_path / "fig").glob("*.png"))
+
+
+def test_inspect_states_the_start_set(case_copy, tmp_path, capsys) -> None:
+    yml = case_copy("stlfrag-2")
+    onnx = _verified(yml, tmp_path)
+    capsys.readouterr()
+    for artifact in (tmp_path / "cert.json", onnx):
+        assert main(["inspect", str(artifact)]) == 0
+        out = capsys.readouterr().out
+        assert "start set (proven): ||x_k(0) - c_k(0)|| <=" in out, out
+    cert = json.loads((tmp_path / "cert.json").read_text())
+    start = cert["tracking"]["start_set"]
+    assert start["z_max"] >= max(start["declared_start"]["z0"])  # x0 lies inside
+    assert all(e <= m for e, m in zip(start["declared_start"]["e_v0"], start["e_max"]))
 
 
 def test_unknown_scenario_is_refused(case_copy, tmp_path, capsys) -> None:

@@ -25,6 +25,7 @@ import math
 import os
 import platform
 from collections.abc import Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,8 @@ BINADE = 1 << 23
 #: first Taylor terms, so a binade is judged from the output's extremes alone (no reference)
 TINY_EXPONENT = 101
 _U = 2.0 ** -24
+#: binades measured at once (threads; each holds about 100 MB of arrays)
+WORKERS = max(1, min(4, os.cpu_count() or 1))
 #: bound of the float64 reference's relative error (a few float64 ulps, with room)
 _REF_REL = 2.0 ** -44
 
@@ -323,8 +326,11 @@ def measure(ranges: dict[str, tuple[float, float]], *, use_cache: bool = True
         if missing:
             session = _session(kernel)
             mant = np.arange(BINADE, dtype=np.uint32) if mant is None else mant
-            for b in missing:
-                done[str(b)] = _measure_binade(kernel, session, mant, b)
+            # binades in parallel: onnxruntime and numpy's ufuncs release the GIL
+            with ThreadPoolExecutor(max_workers=WORKERS) as pool:
+                for b, result in zip(missing, pool.map(
+                        lambda bid: _measure_binade(kernel, session, mant, bid), missing)):
+                    done[str(b)] = result
             added = True
         rows = [done[str(b)] for b in ids]
         out[kernel] = KernelMeasurement(kernel, float(lo), float(hi), len(ids),
