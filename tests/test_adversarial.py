@@ -18,7 +18,6 @@ from pinstt.tube.float32 import float32_error_bound
 from pinstt.tube.network import TubeNet
 
 ROOT = Path(__file__).resolve().parents[1]
-PSI_KINDS = ("tanh_cubic", "tanh", "saturated_linear")
 
 
 def _two_agents(seed: int = 0):  # noqa: ANN202 - NetParams

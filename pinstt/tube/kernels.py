@@ -24,7 +24,6 @@ import json
 import math
 import os
 import platform
-from collections.abc import Iterable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -339,12 +338,6 @@ def measure(ranges: dict[str, tuple[float, float]], *, use_cache: bool = True
     if added and use_cache:
         _store(path, key, cached)
     return out
-
-
-def kernels_of(ranges: Iterable[str]) -> list[str]:
-    """The kernels named, in KERNELS order."""
-    names = set(ranges)
-    return [k for k in KERNELS if k in names]
 
 
 def cache_disabled() -> bool:
