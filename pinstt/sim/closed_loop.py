@@ -192,7 +192,7 @@ def simulate(tube: Any, plant: Plant, controller: Controller, t_final: float, dt
         from pinstt.sim.continuous import ContinuousCheck
 
         check = ContinuousCheck(reference, t, substeps, groups, rollouts,
-                                lipschitz or (0.0, 0.0), float32_bound)
+                                lipschitz or (0.0, 0.0), float32_bound, plant)
         check.float32_error(c, r, dc, dr)
     prev = None
 

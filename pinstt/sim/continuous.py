@@ -25,6 +25,17 @@ from pinstt.systems.base import TubeSample
 SUBSTEPS = 8
 
 
+#: times per call of the reference network (bounds the memory of its hidden layers)
+CHUNK = 20_000
+
+
+def _chunked(reference: Callable[[np.ndarray], Any], t: np.ndarray) -> list[np.ndarray]:
+    """reference(t) evaluated in chunks of CHUNK times, concatenated."""
+    parts = [[np.asarray(a, dtype=float) for a in reference(t[i:i + CHUNK])]
+             for i in range(0, max(t.size, 1), CHUNK)] if t.size else [reference(t)]
+    return [np.concatenate([p[j] for p in parts]) for j in range(len(parts[0]))]
+
+
 def _margin(x: np.ndarray, c: np.ndarray, r: np.ndarray, groups: int) -> np.ndarray:
     """(..., R) r - ||x_k - c_k|| of the worst agent, x (..., R, m), c (..., m), r (...)."""
     d = x - c[..., None, :]
@@ -44,18 +55,21 @@ class ContinuousCheck:
 
     def __init__(self, reference: Callable[[np.ndarray], Any], t: np.ndarray, substeps: int,
                  groups: int, rollouts: int, lipschitz: tuple[float, float],
-                 float32_bound: float | None) -> None:
-        """Evaluate the float64 tube once on the samples and every interior check time."""
+                 float32_bound: float | None, plant: Any = None) -> None:
+        """Evaluate the float64 tube once on the samples and every interior check time (none
+        for a ``plant`` that gives no motion between samples)."""
         self.t, self.groups = t, int(groups)
-        self.substeps = max(1, int(substeps))
+        moves = plant is None or getattr(plant, "within_step", None) is not None
+        self.substeps = max(1, int(substeps)) if moves else 1
         self.dt = float(t[1] - t[0]) if t.size > 1 else 0.0
         self.s = np.arange(1, self.substeps) * self.dt / self.substeps  # interior offsets (F,)
         self.lipschitz = float(lipschitz[0]) + float(lipschitz[1])
         self.float32_bound = float32_bound
-        self.ref = [np.asarray(a, dtype=float) for a in reference(t)]
+        self.ref = _chunked(reference, t)
         inner = (t[:-1, None] + self.s[None, :]).reshape(-1)
         f = self.s.size
-        vals = reference(inner) if inner.size else [np.zeros((0,) + a.shape[1:]) for a in self.ref]
+        vals = _chunked(reference, inner) if inner.size else [np.zeros((0,) + a.shape[1:])
+                                                             for a in self.ref]
         self.inner = [np.asarray(a, dtype=float).reshape((t.size - 1, f) + a.shape[1:])
                       for a in vals]
         self.min_margin = np.full(rollouts, np.inf)
