@@ -71,6 +71,7 @@ def test_inspect_states_the_start_set(case_copy, tmp_path, capsys) -> None:
         assert main(["inspect", str(artifact)]) == 0
         out = capsys.readouterr().out
         assert "start set (proven): ||x_k(0) - c_k(0)|| <=" in out, out
+        assert "the declared x0, v0 lie inside" in out, out
     cert = json.loads((tmp_path / "cert.json").read_text())
     start = cert["tracking"]["start_set"]
     assert start["z_max"] >= max(start["declared_start"]["z0"])  # x0 lies inside

@@ -181,7 +181,7 @@ def verdicts(rows: list[dict[str, Any]]) -> list[str]:
                     "; start set")
                 out.append(f"{path}: tracking {verdict[:300]}")
                 if start:
-                    out.append(f"{path}: start set{start[:300]}")
+                    out.append(f"{path}: start set{start[:400]}")
             elif row["meta"].get("kind") == "certificate":
                 cert = json.loads(read_input(path, "certificate", limit=JSON_LIMIT))
                 tr = cert.get("tracking") if isinstance(cert, dict) else None
@@ -194,7 +194,7 @@ def verdicts(rows: list[dict[str, Any]]) -> list[str]:
                 if tr.get("proven") is True and isinstance(tr.get("start_set"), dict):
                     from pinstt.control.tracking import start_set_line
 
-                    out.append(f"{path}: {start_set_line(tr['start_set'])[:300]}")
+                    out.append(f"{path}: {start_set_line(tr['start_set'])[:400]}")
         except (ArtifactError, ValueError, KeyError, TypeError, RecursionError):
             continue  # the chain above already said what it could
         except Exception:  # noqa: BLE001 - protobuf's DecodeError and others

@@ -402,9 +402,17 @@ def start_set_line(start: dict[str, Any] | None) -> str:
     plain = (f"; e.g. any v(0) with |v(0) - {fmt(box['centre'])}| <= {fmt(half)}"
              if half and min(half) > 0 else
              "; no plain velocity box: v(0) must follow v_r(0) at x(0)")
+    declared = start.get("declared_start") or {}
+    inside = ""
+    if declared.get("z0") and declared.get("e_v0"):
+        z0, ev0 = max(declared["z0"]), max(declared["e_v0"])
+        ok = z0 <= start["z_max"] and all(e <= m for e, m in zip(declared["e_v0"],
+                                                                  start["e_max"]))
+        inside = (f"; the declared x0, v0 {'lie inside' if ok else 'lie OUTSIDE'} "
+                  f"(||z(0)|| {z0:.4g}, |e_v(0)| {ev0:.4g})")
     return (f"start set (proven): ||x_k(0) - c_k(0)|| <= {start['position_radius']:.4g} "
             f"(z_max {start['z_max']:.4g} of rho(0) {start['rho0']:.4g}) and "
-            f"|v(0) - v_r(0)| <= {fmt(start['e_max'])}{plain}")
+            f"|v(0) - v_r(0)| <= {fmt(start['e_max'])}{inside}{plain}")
 
 
 def _axes(value: Any, m: int, block: int, key: str, where: Any) -> np.ndarray:
