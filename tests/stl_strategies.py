@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from hypothesis import strategies as st
+from hypothesis import assume, strategies as st
 
 from pinstt.stl import ir
 from pinstt.stl.parser import MAX_HORIZON
@@ -128,5 +128,6 @@ def specs(draw: st.DrawFn) -> ir.Spec:
     leaves = st.one_of(st.just(ir.TrueF()), st.just(ir.FalseF()), predicates(layout, regions))
     formula = draw(formulas(leaves))
     need = ir.formula_horizon(formula)
+    assume(need + 10.0 <= MAX_HORIZON)  # the parser refuses horizons past its cap
     horizon = need + draw(st.floats(0.0, 10.0)) if need > 0 else draw(positive.filter(lambda h: h < MAX_HORIZON / 10))
     return ir.Spec(layout, horizon, tuple(regions.items()), formula)
