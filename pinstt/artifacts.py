@@ -31,6 +31,7 @@ FORMAT_VERSIONS: dict[str, int] = {
     # so export's re-derivation would refuse a version-1 certificate as made by another pinstt)
     "certificate": 2,
     "onnx": 1,
+    "controller": 1,  # the generated C controller (controller.c, controller.h)
     "simulation": 1,
     "log": 1,
 }

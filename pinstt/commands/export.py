@@ -1,4 +1,5 @@
-"""`pinstt export`: write verified.onnx for a tube whose certificate is re-derived exactly.
+"""`pinstt export`: write verified.onnx (and/or the C controller) for a tube whose certificate
+is re-derived exactly.
 
 The certificate file is not trusted: the verification is re-run on the tube with the current
 spec and settings and every field of the fresh certificate is compared with the file; the ONNX
@@ -30,7 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="case settings to re-verify against (required: the path the "
                              "certificate records is never opened unless you name it)")
     parser.add_argument("-o", "--output", type=Path,
-                        help="verified.onnx to write (default: beside the certificate)")
+                        help="verified.onnx to write (default: beside the certificate, unless "
+                             "only --controller is given)")
+    parser.add_argument("--controller", type=Path, metavar="DIR",
+                        help="also (or only) write the C controller there: controller.c and "
+                             "controller.h (docs/controller-on-robot.md)")
     parser.add_argument("--log", type=Path, help="MCAP log of this run (default: beside the output)")
 
 
@@ -46,9 +51,14 @@ def tracking_metadata(cert: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.output is None:
+    if args.output is None and args.controller is None:
         args.output = args.certificate.parent / "verified.onnx"
-    check_outputs(args.output, args.log)
+    if args.log is None:
+        args.log = (args.output.with_suffix(".mcap") if args.output is not None
+                    else args.controller / "export.mcap")
+    check_outputs(args.output, args.log,
+                  *(() if args.controller is None else
+                    (args.controller / "controller.c", args.controller / "controller.h")))
     cert = load_certificate(args.certificate)
     if cert.get("passed") is not True:
         checks = cert.get("checks") if isinstance(cert.get("checks"), list) else []
@@ -102,16 +112,47 @@ def run(args: argparse.Namespace) -> int:
     horizon, spacing, tol = float(good["horizon"]), float(good["grid_spacing"]), float(good["tolerance"])
     cells = float32_cells(horizon, spacing)
     probe = np.linspace(0.0, horizon, 4 * int(round(horizon / spacing)) + 1)  # a test of the bound
-    check = export_onnx(net, args.output, metadata, probe, tolerance=tol, cells=cells)
     from pinstt.commands.common import write_stage_log
 
-    write_stage_log(args.log or args.output.with_suffix(".mcap"),
-                    make_meta("log", {"onnx": args.output}, stage="export"), "/export/check",
-                    [{"float32_error_bound": check.bound, "bound_where": check.bound_where,
-                      "observed_max_difference": check.observed, "tolerance": tol,
-                      "bound_cells": cells, "probe_points": int(probe.size),
-                      "metadata": {k: v for k, v in metadata.items() if k != WEIGHTS_KEY}}])
-    print(f"{args.output}: exported; certificate re-derived ({len(good['checks'])} checks "
-          f"match); float32 error proven <= {check.bound:.3g} over {cells} cells (observed "
-          f"{check.observed:.2e}; tolerance {tol:g})")
+    record: dict = {"tolerance": tol, "bound_cells": cells, "probe_points": int(probe.size),
+                    "metadata": {k: v for k, v in metadata.items() if k != WEIGHTS_KEY}}
+    if args.controller is not None:  # first: its compile check needs no ONNX file
+        c_check = _export_controller(args, net, case, spec, good, metadata, probe, tol, cells)
+        record["controller"] = {"folder": str(args.controller), "float32_error_bound":
+                                c_check.bound, "observed_max_difference": c_check.observed,
+                                "input_difference_over_bound": c_check.worst_input_ratio}
+        print(f"{args.controller}: C controller written (controller.c, controller.h); its "
+              f"float32 tube proven <= {c_check.bound:.3g} (observed {c_check.observed:.2e}); "
+              f"input within {c_check.worst_input_ratio:.2g} of its bound to the Python "
+              "controller at random states")
+    if args.output is not None:
+        check = export_onnx(net, args.output, metadata, probe, tolerance=tol, cells=cells)
+        record.update({"float32_error_bound": check.bound, "bound_where": check.bound_where,
+                       "observed_max_difference": check.observed})
+        print(f"{args.output}: exported; certificate re-derived ({len(good['checks'])} checks "
+              f"match); float32 error proven <= {check.bound:.3g} over {cells} cells (observed "
+              f"{check.observed:.2e}; tolerance {tol:g})")
+    made = {"onnx": args.output} if args.output is not None else {}
+    if args.controller is not None:
+        made["controller"] = args.controller / "controller.c"
+    write_stage_log(args.log, make_meta("log", made, stage="export"), "/export/check", [record])
     return 0
+
+
+def _export_controller(args: argparse.Namespace, net, case, spec, good: dict,  # noqa: ANN001
+                       metadata: dict, probe: np.ndarray, tol: float, cells: int):
+    """Write the C controller of the certified tube (pinstt.ccode.export)."""
+    from pinstt.artifacts import FORMAT_VERSIONS
+    from pinstt.ccode.export import case_controller, export_c
+    from pinstt.tube.params import net_params
+
+    plant, controller = case_controller(case, spec)
+    provenance = {k: metadata[k] for k in ("spec_sha256", "case_sha256", "case_path",
+                                           "certificate_sha256", "tube_sha256",
+                                           "weights_sha256", "tolerance", "tracking",
+                                           "pinstt_version")}
+    provenance.update({"kind": "controller", "format_version": FORMAT_VERSIONS["controller"],
+                       "case": case.name, "horizon": repr(float(good["horizon"])),
+                       "law": controller.describe().get("law", "arm task-space")})
+    return export_c(net_params(net), args.controller, controller, plant, provenance, probe,
+                    tol, cells)

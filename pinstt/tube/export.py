@@ -15,7 +15,7 @@ within that bound, before the file is renamed into place.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -163,8 +163,6 @@ def export_onnx(net: TubeNet | NetParams, path: str | os.PathLike[str], metadata
     The model has input ``t`` (N,) float32 and outputs ``c`` (N, dim), ``r`` (N,),
     ``dc`` (N, dim), ``dr`` (N,).
     """
-    from pinstt.tube.float32 import float32_error_bound
-
     net = net_params(net)  # TypeError for anything but a tube network
     tolerance = float(tolerance)
     if not (np.isfinite(tolerance) and tolerance >= 0.0):
@@ -183,12 +181,7 @@ def export_onnx(net: TubeNet | NetParams, path: str | os.PathLike[str], metadata
         elif not _same(key, meta[key], value):
             raise ValueError(f"metadata {key}={meta[key]!r} disagrees with the network ({value})")
 
-    bound = float32_error_bound(net, cells)
-    if not bound.worst <= tolerance:
-        raise CertificateError(
-            f"the float32 model's proven error bound {bound.worst:.3g} ({bound.where()}) exceeds "
-            f"the tolerance {tolerance:.3g} by {bound.worst - tolerance:.3g}; raise "
-            "tube.float_tolerance to at least that bound and re-verify; the model was not written")
+    bound = proven_float32_bound(net, cells, tolerance, "model")
     meta.setdefault("float32_error_bound", repr(bound.worst))
     model = _graph(net)
     helper.set_model_props(model, meta)
@@ -198,6 +191,22 @@ def export_onnx(net: TubeNet | NetParams, path: str | os.PathLike[str], metadata
         tmp.write_bytes(model.SerializeToString())
         observed, where = _check_file(net, tmp, times, bound)
     return ExportCheck(bound.worst, bound.where(), observed, where, int(cells))
+
+
+def proven_float32_bound(net: NetParams, cells: int, tolerance: float,
+                         what: str) -> "Float32Bound":
+    """The proven float32 error bound over ``cells`` cells; CertificateError above tolerance
+    (``what`` names the artifact that is then not written)."""
+    from pinstt.tube.float32 import float32_error_bound
+
+    bound = float32_error_bound(net, cells)
+    if not bound.worst <= tolerance:
+        raise CertificateError(
+            f"the float32 {what}'s proven error bound {bound.worst:.3g} ({bound.where()}) exceeds "
+            f"the tolerance {tolerance:.3g} by {bound.worst - tolerance:.3g}; raise "
+            f"tube.float_tolerance to at least that bound and re-verify; the {what} was not "
+            "written")
+    return bound
 
 
 def _check_file(net: NetParams, file: os.PathLike[str], times: np.ndarray,
@@ -218,17 +227,30 @@ def _check_file(net: NetParams, file: os.PathLike[str], times: np.ndarray,
     # the given times, then one batch of another size (a dynamic-batch check)
     other = 7 if times.size != 7 else 5
     batches = [times, np.linspace(float(times.min()), float(times.max()), other)]
+    return check_deployed(net, batches, bound,
+                          lambda batch: sess.run(list(OUTPUT_NAMES), {"t": batch.astype(np.float32)}),
+                          "onnxruntime's float32",
+                          "this onnxruntime breaks the accuracy assumed of its kernels "
+                          "(docs/custody.md); the model was not written")
+
+
+def check_deployed(net: NetParams, batches: list[np.ndarray], bound: "Float32Bound",
+                   run: Callable[[np.ndarray], list[np.ndarray]], who: str,
+                   consequence: str) -> tuple[float, str]:
+    """Check a deployed float32 tube ``run(t) -> [c, r, dc, dr]`` at the probe times of each
+    batch: its error against the certified float64 network must lie within the proven bound of
+    the time's cell (CertificateError naming ``who`` and the ``consequence`` otherwise).
+    Returns the largest error seen and where."""
     worst, where = 0.0, ""
     n_cells = bound.t_lo.size
     for batch in batches:
-        t32 = batch.astype(np.float32)
-        got = sess.run(list(OUTPUT_NAMES), {"t": t32})
+        got = run(batch)
         # the reference is the certified network at the *requested* time: the float32
         # rounding of t is part of what a deployed model gets wrong
         ref = _reference(net, batch.astype(np.float64))
         for name, g, r in zip(OUTPUT_NAMES, got, ref):
             if g.shape != r.shape:
-                raise CertificateError(f"exported ONNX output {name} has shape {g.shape}, "
+                raise CertificateError(f"{who} output {name} has shape {g.shape}, "
                                        f"expected {r.shape}")
         # every deployed ball lies in the certified ball inflated by ||c32 - c|| + |r32 - r|
         # (2-norm over the whole centre, which bounds every agent's own); rates per component
@@ -245,9 +267,8 @@ def _check_file(net: NetParams, file: os.PathLike[str], times: np.ndarray,
             if np.any(over):
                 k = int(np.argmax(over))
                 raise CertificateError(
-                    f"onnxruntime's float32 {label} error {diff[k]:.3g} at t={batch[k]:.6g} "
-                    f"exceeds the proven bound {limit[cell[k]]:.3g}: this onnxruntime breaks the "
-                    "accuracy assumed of its kernels (docs/custody.md); the model was not written")
+                    f"{who} {label} error {diff[k]:.3g} at t={batch[k]:.6g} exceeds the proven "
+                    f"bound {limit[cell[k]]:.3g}: {consequence}")
             if diff.size and float(diff.max()) > worst:
                 k = int(np.argmax(diff))
                 worst, where = float(diff.max()), f"{label} at t={float(batch[k]):.6g}"

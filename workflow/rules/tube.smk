@@ -123,3 +123,31 @@ rule export:
     shell:
         "pinstt export --case {input.settings} --tube {input.tube} --certificate {input.certificate} -o {output.onnx} "
         "--log {log.mcap} 2>&1 | tee {log.text}"
+
+
+rule controller:
+    # the C controller of the certified tube (docs/controller-on-robot.md): the same custody
+    # checks as export, then compiled with the system C compiler and checked before it is written
+    input:
+        spec=spec_file,
+        settings=settings_file,
+        tube="artifacts/{case}/tube.npz",
+        certificate="artifacts/{case}/certificate.json",
+    output:
+        source="artifacts/{case}/controller/controller.c",
+        header="artifacts/{case}/controller/controller.h",
+    params:
+        format=FORMAT_VERSIONS["controller"],
+        folder=lambda wildcards: f"artifacts/{wildcards.case}/controller",
+    log:
+        text="artifacts/{case}/logs/controller.log",
+        mcap="artifacts/{case}/logs/controller.mcap",
+    benchmark:
+        "artifacts/{case}/logs/controller.benchmark.tsv"
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    shell:
+        "pinstt export --case {input.settings} --tube {input.tube} --certificate {input.certificate} "
+        "--controller {params.folder} --log {log.mcap} 2>&1 | tee {log.text}"
