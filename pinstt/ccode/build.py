@@ -1,8 +1,7 @@
 """Compile a generated controller with the system C compiler and call it through ctypes.
 
-:class:`CompiledController` is the compiled law as a Python object: per-step calls for tests
-and benchmarks, and the :class:`pinstt.systems.base.Controller` interface the closed loop uses
-(``pinstt simulate --controller c``).
+:class:`CompiledController` is the compiled library as a Python object: the tube, one control
+step, the law alone (for tests, benchmarks and the closed loop of :mod:`pinstt.ccode.loop`).
 """
 
 from __future__ import annotations
@@ -13,13 +12,10 @@ import shlex
 import shutil
 import subprocess
 from pathlib import Path
-from typing import Any
-
 import numpy as np
 
 from pinstt.ccode.source import HEADER_NAME, SOURCE_NAME
 from pinstt.errors import ArtifactError, ConfigError
-from pinstt.systems.base import ControlOutput, Measurement, TubeSample
 
 #: flags of every build: ISO C99 (no FMA contraction by default), the optimisation the
 #: benchmarks measure, never -ffast-math
@@ -140,66 +136,3 @@ class CompiledController:
             return [np.zeros(self.p), np.zeros(self.m), np.zeros(self.p), np.zeros(self.p),
                     np.zeros(self.p)]
         return [np.zeros(self.p), np.zeros(self.m), np.zeros(self.p), np.zeros(self.p)]
-
-
-class CompiledLoop:
-    """The compiled controller as the closed loop's controller, checked against Python.
-
-    At every step it calls the compiled code for every rollout and the Python controller on
-    the same state, and records the largest input difference next to the bound that the
-    proven float32 error of both tubes allows (:mod:`pinstt.ccode.agreement`).
-    """
-
-    def __init__(self, compiled: CompiledController, python: Any, float32_bound: float) -> None:
-        """``python`` is the case's Python controller; ``float32_bound`` the proven bound."""
-        self.compiled, self.python = compiled, python
-        self.float32_bound = float(float32_bound)
-        self.groups = getattr(python, "groups", 1)
-        self.max_difference = 0.0
-        self.worst_ratio = 0.0
-        self.steps = 0
-        self.outside_horizon = 0
-
-    def agent_radii(self, r: Any) -> Any:
-        """The Python controller's agent radii (for the log)."""
-        return getattr(self.python, "agent_radii", lambda rr: rr)(r)
-
-    def __call__(self, tube: TubeSample, meas: Measurement) -> ControlOutput:
-        """u from the compiled code for every rollout; the Python law on the same state."""
-        from pinstt.ccode.agreement import input_difference_bound
-
-        ref = self.python(tube, meas)
-        rows = meas.x.shape[0]
-        outs = [np.empty_like(ref.u), np.empty_like(ref.v_ref), np.empty_like(ref.e_v)]
-        gamma = ref.gamma
-        c_tube = self.compiled.tube(tube.t)
-        for i in range(rows):
-            if self.compiled.arm:
-                ex = meas.extra
-                status, got = self.compiled.control_ex(tube.t, meas.x[i], ex["q"][i],
-                                                       ex["dq"][i], ex["jacobian"][i])
-                u, v_ref, e_v, gamma = got[0], got[1], got[3], got[4]
-            else:
-                status, got = self.compiled.control_ex(tube.t, meas.x[i], meas.v[i])
-                u, v_ref, e_v, gamma = got
-            self.outside_horizon += int(status == 1)
-            outs[0][i], outs[1][i], outs[2][i] = u, v_ref, e_v
-        bound = input_difference_bound(self.python, tube, c_tube, meas, ref,
-                                       2.0 * self.float32_bound)
-        diff = np.abs(outs[0] - ref.u)
-        self.max_difference = max(self.max_difference, float(diff.max()))
-        self.worst_ratio = max(self.worst_ratio, float(np.max(diff / bound)))
-        self.steps += 1
-        return ControlOutput(outs[0], outs[1], outs[2], gamma)
-
-    def describe(self) -> dict[str, Any]:
-        """The Python controller's settings, marked as run compiled."""
-        return {**self.python.describe(), "compiled": True}
-
-    def report(self) -> dict[str, Any]:
-        """What the run showed: the largest |u_c - u_python| and its ratio to the bound."""
-        return {"steps": self.steps, "max_abs_u_difference": self.max_difference,
-                "max_difference_over_bound": self.worst_ratio,
-                "within_bound": self.worst_ratio <= 1.0,
-                "float32_error_bound": self.float32_bound,
-                "steps_outside_horizon": self.outside_horizon}

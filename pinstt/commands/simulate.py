@@ -28,6 +28,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", type=float, help="control step in s (default: simulation.dt)")
     parser.add_argument("--quiet", action="store_true",
                         help="no progress of the closed loop (shown for more than one rollout)")
+    parser.add_argument("--controller", choices=("python", "c"), default="python",
+                        help="run the Python controller (default) or the generated C controller, "
+                             "compiled with the system C compiler and checked against the Python "
+                             "one at every step (docs/controller-on-robot.md)")
+    parser.add_argument("--c-source", type=Path, metavar="DIR",
+                        help="the folder of controller.c and controller.h (default: controller/ "
+                             "beside the tube)")
     parser.add_argument("--uncertified", action="store_true",
                         help="run a tube not certified for this case (the log and summary are "
                              "labelled UNCERTIFIED)")
@@ -80,6 +87,18 @@ def run(args: argparse.Namespace) -> int:
 
     from pinstt.progress import Progress
 
+    loop, build = None, None
+    if args.controller == "c":
+        import tempfile
+
+        from pinstt.ccode.loop import compiled_loop
+
+        if not tube.certified:
+            raise ConfigError("--controller c: needs a certified tube (drop --uncertified): the C "
+                              "code is checked against the certified weights the tube carries")
+        build = tempfile.TemporaryDirectory(prefix="pinstt-c-")
+        folder = args.c_source or args.tube.parent / "controller"
+        loop = compiled_loop(folder, tube, case, spec, Path(build.name))
     steps = int(round(spec.horizon / dt)) + 1
     with Progress(steps, f"simulate {rollouts} rollouts", unit="step",
                   enabled=rollouts > 1 and not args.quiet) as bar:
@@ -88,7 +107,11 @@ def run(args: argparse.Namespace) -> int:
                               rollouts=rollouts, robustness_fn=rho,
                               regions_for_scene=dict(spec.regions),
                               lipschitz=(float(case.tube["L_c"]), float(case.tube["L_r"])),
-                              progress=lambda done, total: bar.set(done))
+                              progress=lambda done, total: bar.set(done),
+                              controller_wrapper=None if loop is None else loop.wrap)
+    if loop is not None:
+        result.summary["compiled_controller"] = loop.report()
+        build.cleanup()
     from pinstt.sim.guarantee import coverage, judge
     from pinstt.stl.roles import region_roles
 
@@ -109,6 +132,13 @@ def run(args: argparse.Namespace) -> int:
     summary = json.loads(Path(summary_path).read_text())["summary"]
     print(format_summary(mcap_path, args.scenario, summary)
           + ("" if tube.certified else "\n  UNCERTIFIED tube: no guarantee holds for this run"))
+    compiled = result.summary.get("compiled_controller")
+    if compiled is not None and not compiled["within_bound"]:
+        raise GuaranteeViolation(
+            f"{mcap_path}: the compiled controller's input differs from the Python controller's "
+            f"by {compiled['max_difference_over_bound']:.3g} times the proven bound (largest "
+            f"|u_c - u| = {compiled['max_abs_u_difference']:.3g}); log and summary kept "
+            f"({summary_path}); please report this.")
     if verdict["violated"]:
         raise GuaranteeViolation(
             f"{mcap_path}: GUARANTEE BROKEN: the tracking proof covers scenario "
@@ -136,6 +166,11 @@ def format_summary(mcap_path: Path, scenario: str, s: dict) -> str:
     ]
     if step:
         lines.append(f"  controller: {step['median']:.2f} us/step median, {step['p99']:.2f} p99")
+    compiled = s.get("compiled_controller")
+    if compiled:
+        lines.append(f"  compiled: C controller in the loop ({compiled['steps']} steps); max "
+                     f"|u_c - u_python| = {compiled['max_abs_u_difference']:.3g}, "
+                     f"{compiled['max_difference_over_bound']:.2g} of its proven bound")
     g = s.get("guarantee")
     if g:
         if g["stress_test"]:

@@ -106,7 +106,8 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
                  regions_for_scene: Mapping[str, Any] | None = None, *,
                  lipschitz: tuple[float, float] | None = None,
                  keep_rollouts: int | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> SimulationResult:
+                 progress: Callable[[int, int], None] | None = None,
+                 controller_wrapper: Callable[[Any], Any] | None = None) -> SimulationResult:
     """Simulate one scenario of a case.
 
     Parameters
@@ -123,6 +124,8 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
     lipschitz: declared (L_c, L_r) for the feas1 report (default: rates observed on the grid).
     keep_rollouts: rollouts with full per-step records (default all).
     progress: ``f(steps done, steps in all)``, called as the closed loop advances.
+    controller_wrapper: ``f(controller) -> controller`` run in the loop instead of the case's
+        Python controller (e.g. the compiled one, :class:`pinstt.ccode.build.CompiledLoop`).
 
     Returns the :class:`SimulationResult`; its summary has a ``feasibility`` entry.
     """
@@ -134,7 +137,8 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
         raise ConfigError(f"rollouts: expected a positive integer, got {rollouts!r}")
     plant = make_plant(system_cfg, scenario_cfg)
     controller = plant.make_controller(controller_cfg)
-    result = simulate(tube, plant, controller, float(t_final), dt, rollouts=rollouts,
+    in_loop = controller if controller_wrapper is None else controller_wrapper(controller)
+    result = simulate(tube, plant, in_loop, float(t_final), dt, rollouts=rollouts,
                       robustness_fn=robustness_fn, keep_rollouts=keep_rollouts,
                       a_r_bar=controller_cfg.get("a_r_bar"), progress=progress)
     result.regions = regions_for_scene
