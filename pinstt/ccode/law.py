@@ -69,7 +69,9 @@ def point_mass_law(ctl: TwoStageController) -> str:
              "               double v_ref[PINSTT_M], double e_v[PINSTT_P], "
              "double gamma[PINSTT_P])",
              "{",
-             "    int i, a;"]
+             "    int i, a;",
+             "    (void)dc; (void)dr;  /* the paper's Stage I reads neither */" if ctl.law == "paper"
+             else "    (void)0;"]
     lines += _funnel_lines(ctl.funnel.p_v, ctl.funnel.q_v, ctl.funnel.mu_v, m)
     lines += [f"    for (a = 0; a < {k}; ++a) {{",
               f"        const int lo = a * {block};"]
