@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the built cases (``--artifacts``)
+ARTIFACTS = ROOT / "artifacts"
 sys.path.insert(0, str(ROOT))
 
 from pinstt.baselines import cbf, gradient, milp, mpc, ours, ppc, stt  # noqa: E402
@@ -49,7 +51,7 @@ def run_task(name: str, log: list[str]) -> list[BaselineResult]:
     out: list[BaselineResult] = []
     say = lambda s: (print(f"  {name}: {s}", file=sys.stderr, flush=True))  # noqa: E731
     try:
-        synth = ours.synthesise(name, ROOT / "specs", ROOT / "artifacts")
+        synth = ours.synthesise(name, ROOT / "specs", ARTIFACTS)
     except PinsttError as exc:
         sys.exit(f"{name}: PINSTT's stages failed in process, so its time cannot be measured: "
                  f"{str(exc).splitlines()[0]}")
@@ -61,7 +63,7 @@ def run_task(name: str, log: list[str]) -> list[BaselineResult]:
         sys.exit(f"{name}: the in-process tube is {' and '.join(problems)}: its time would not "
                  "be the shipped tube's")
     for scen, cfg in OURS_SCENARIOS.items():
-        r, _ = ours.simulate(name, cfg, ROOT / "specs", ROOT / "artifacts")
+        r, _ = ours.simulate(name, cfg, ROOT / "specs", ARTIFACTS)
         r.scenario = scen
         # timed as the baselines are: the stages' work in this process, after the imports
         r.extra["offline_process_s"] = r.offline_s
@@ -89,6 +91,9 @@ def run_task(name: str, log: list[str]) -> list[BaselineResult]:
         out += [stt.run(task, scen, tube) for scen in SCENARIOS]
     except PinsttError as exc:
         log.append(f"STT {name}: {exc}")
+    except ModuleNotFoundError as exc:  # z3 is the optional extra pinstt[compare]
+        log.append(f"STT {name}: not run ({exc.name} is not installed: pip install "
+                   "'pinstt[compare]')")
     say("STT done")
     g = gradient.optimise(task)
     out += [gradient.run(task, scen, g) for scen in SCENARIOS]
@@ -152,10 +157,14 @@ def outcome_table(results: list[BaselineResult]) -> str:
 
 
 def main() -> None:
+    global ARTIFACTS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="*", default=TASKS)
     parser.add_argument("--save", type=Path, help="write every trajectory to this .npz (for the figures)")
+    parser.add_argument("--artifacts", type=Path, default=ARTIFACTS,
+                        help="the built cases (default: artifacts/)")
     args = parser.parse_args()
+    ARTIFACTS = args.artifacts
     start = time.perf_counter()
     log: list[str] = []
     results = [r for t in args.tasks for r in run_task(t, log)]

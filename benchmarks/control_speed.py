@@ -1,44 +1,159 @@
-"""Online controller speed: per-step time for one robot, throughput for batched rollouts.
+"""Online controller speed per shipped case: Python beside the compiled C controller.
 
-Replays the states of a recorded quadrotor closed loop (analytic tube, paper limits) through
-the controller and prints a table beside the paper's 3.17-5.42 us per step. With ``--tube
-verified.onnx`` the per-step tube lookup uses that model; otherwise a random 3x64 tube net is
-exported to a temporary ONNX file (needs torch and the tube package; skipped if absent).
+For each case it replays the states of a recorded closed loop (the case's own plant and
+controller through its tube, ``--steps`` steps) through:
 
-Run: ``.venv/bin/python benchmarks/control_speed.py [--tube PATH] [--rollouts 1000]``.
+* the Python controller: onnxruntime for the tube plus the law (what ``pinstt simulate`` runs
+  per step), and the law alone on precomputed tube values (the point-mass fast path);
+* the compiled controller (``pinstt export --controller``: tube and law in one C call), timed
+  in C on one core, warm cache, blocks of consecutive steps, built with ``-O2`` and with
+  ``-O2 -march=native``; the arm's task-space law with the Jacobian given;
+* batched throughput: ``--rollouts`` robots per call (``pinstt_control_many``; the tube once).
+
+The tube is the case's certified one (``artifacts/<case>/tube.npz``, its C controller from
+``artifacts/<case>/controller/`` when present, else generated from the tube); a case without
+artifacts gets a network of its architecture with random weights (labelled so). The paper's
+per-step figures are printed beside.
+
+Run: ``.venv/bin/python benchmarks/control_speed.py [--cases quadrotor omnibot formation
+franka] [--steps 2000] [--rollouts 1000] [--repeats 5]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import platform
+import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from pinstt.sim.closed_loop import simulate
-from pinstt.sim.scenario import make_plant
-from pinstt.systems.base import Measurement, TubeSample
+ROOT = Path(__file__).resolve().parents[1]
+#: the paper's online control time per step (Sec. 5; formation from Sec. 7), microseconds
+PAPER_US = {"omnibot": 3.17, "quadrotor": 3.41, "formation": 3.17, "franka": 5.42}
+CASES = ["quadrotor", "omnibot", "formation", "franka", "narrow-passage", "stlcg-1", "stlcg-2",
+         "stlfrag-1", "stlfrag-2"]
+#: consecutive steps per timed block in C (per-step time = block time / BLOCK)
+BLOCK = 32
 
-SYSTEM = {"model": "double_integrator", "dim": 3, "velocity_limit": 2.0,
-          "acceleration_limit": 4.0, "initial_state": [1, 1, 1]}
-CONTROLLER = {"psi": {"kind": "tanh_cubic", "gain": 5}, "p_v": 0.4, "q_v": 0.002, "mu_v": 2.0}
+HARNESS = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "controller.h"
+
+#ifdef PINSTT_ARM
+#define ROW (1 + PINSTT_M + 2 * PINSTT_P + PINSTT_M * PINSTT_P)
+#else
+#define ROW (1 + 2 * PINSTT_M)
+#endif
+
+static double now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec * 1e9 + ts.tv_nsec;
+}
+
+static int cmp(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static double step(const double *s, double *u)
+{
+#ifdef PINSTT_ARM
+    pinstt_control(s[0], s + 1, s + 1 + PINSTT_M, s + 1 + PINSTT_M + PINSTT_P,
+                   s + 1 + PINSTT_M + 2 * PINSTT_P, u);
+#else
+    pinstt_control(s[0], s + 1, s + 1 + PINSTT_M, u);
+#endif
+    return u[0];
+}
+
+int main(int argc, char **argv)
+{
+    FILE *f = fopen(argv[1], "rb");
+    int repeats = atoi(argv[2]), robots = atoi(argv[3]);
+    long n, k, b, i, blocks, nb = 0;
+    double *s, *times, u[PINSTT_P], sink = 0.0, t0, best_batch = 1e300;
+    if (!f || fread(&n, sizeof n, 1, f) != 1) return 2;
+    s = malloc(sizeof(double) * ROW * n);
+    if (fread(s, sizeof(double), ROW * n, f) != (size_t)(ROW * n)) return 2;
+    fclose(f);
+    blocks = n / BLOCK;
+    times = malloc(sizeof(double) * blocks * repeats);
+    for (k = 0; k < n; ++k) sink += step(s + ROW * k, u);  /* warm-up */
+    for (i = 0; i < repeats; ++i) {
+        for (b = 0; b < blocks; ++b) {
+            t0 = now_ns();
+            for (k = b * BLOCK; k < (b + 1) * BLOCK; ++k) sink += step(s + ROW * k, u);
+            times[nb++] = (now_ns() - t0) / BLOCK;
+        }
+    }
+    qsort(times, nb, sizeof(double), cmp);
+    {   /* batched: robots at one t, states spread over the recording */
+        double *xs, *us;
+#ifdef PINSTT_ARM
+        double *qs, *dqs, *js;
+#else
+        double *vs;
+#endif
+        xs = malloc(sizeof(double) * PINSTT_M * robots);
+        us = malloc(sizeof(double) * PINSTT_P * robots);
+#ifdef PINSTT_ARM
+        qs = malloc(sizeof(double) * PINSTT_P * robots);
+        dqs = malloc(sizeof(double) * PINSTT_P * robots);
+        js = malloc(sizeof(double) * PINSTT_M * PINSTT_P * robots);
+#else
+        vs = malloc(sizeof(double) * PINSTT_M * robots);
+#endif
+        for (k = 0; k < robots; ++k) {
+            const double *r = s + ROW * (k % n);
+            for (i = 0; i < PINSTT_M; ++i) xs[k * PINSTT_M + i] = r[1 + i];
+#ifdef PINSTT_ARM
+            for (i = 0; i < PINSTT_P; ++i) {
+                qs[k * PINSTT_P + i] = r[1 + PINSTT_M + i];
+                dqs[k * PINSTT_P + i] = r[1 + PINSTT_M + PINSTT_P + i];
+            }
+            for (i = 0; i < PINSTT_M * PINSTT_P; ++i)
+                js[k * PINSTT_M * PINSTT_P + i] = r[1 + PINSTT_M + 2 * PINSTT_P + i];
+#else
+            for (i = 0; i < PINSTT_M; ++i) vs[k * PINSTT_M + i] = r[1 + PINSTT_M + i];
+#endif
+        }
+        for (i = 0; i < repeats + 1; ++i) {
+            for (k = 0; k < 8; ++k) {
+                double t = s[ROW * ((k * n) / 8)], dt;
+                t0 = now_ns();
+#ifdef PINSTT_ARM
+                pinstt_control_many(t, robots, xs, qs, dqs, js, us);
+#else
+                pinstt_control_many(t, robots, xs, vs, us);
+#endif
+                dt = now_ns() - t0;
+                if (i > 0 && dt < best_batch) best_batch = dt;
+                sink += us[0];
+            }
+        }
+    }
+    printf("%.1f %.1f %.1f %.6g %g\n", times[nb / 2], times[(long)(0.99 * (nb - 1))], times[0],
+           robots / best_batch * 1e9, sink);
+    return 0;
+}
+"""
 
 
-def analytic_tube(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """A smooth 3-D tube from [1, 1, 1] (||dc/dt|| <= 0.8, |dr/dt| <= 0.3)."""
-    c = np.stack([1 + 0.4 * t + 0.5 * np.sin(0.5 * t), 1 + 0.35 * t,
-                  1 + 0.3 * np.sin(0.7 * t) + 0.1 * t], axis=-1)
-    dc = np.stack([0.4 + 0.25 * np.cos(0.5 * t), 0.35 + 0 * t, 0.21 * np.cos(0.7 * t) + 0.1],
-                  axis=-1)
-    return c, 0.45 + 0.15 * np.sin(2 * t), dc, 0.3 * np.cos(2 * t)
-
-
-def per_step_ns(step: Callable[[int], object], steps: int, repeats: int) -> np.ndarray:
-    """Per-call times (ns) of ``step(k)`` for k over the steps, ``repeats`` sweeps (1 warm-up)."""
+def per_call_ns(step: Callable[[int], object], steps: int, repeats: int) -> np.ndarray:
+    """Per-call times (ns) of ``step(k)`` over the steps, ``repeats`` sweeps after a warm-up."""
     perf = time.perf_counter_ns
     for k in range(steps):
         step(k)
@@ -53,111 +168,184 @@ def per_step_ns(step: Callable[[int], object], steps: int, repeats: int) -> np.n
     return out
 
 
-def timer_overhead_ns() -> float:
-    """Median cost of an empty timed call (subtracted from nothing; shown for reference)."""
-    return float(np.median(per_step_ns(lambda k: None, 2000, 5)))
+def case_tube(name: str, artifacts: Path) -> tuple[Any, str]:
+    """(NetParams, label): the case's trained tube, else a random network of its architecture."""
+    from pinstt.tube.params import net_params
+    from pinstt.tube.store import load_tube
 
+    path = artifacts / name / "tube.npz"
+    if path.is_file():
+        net, _ = load_tube(path)
+        return net_params(net), "certified tube" if (artifacts / name / "certificate.json"
+                                                      ).is_file() else "trained tube"
+    import torch
 
-def random_onnx(tmp: Path) -> Path | None:
-    """A random 3x64 tube exported to ONNX, or None if the tube package is unavailable."""
-    try:
-        import torch
+    from pinstt.commands.common import load_case_and_spec
+    from pinstt.tube.train import build_network
 
-        from pinstt.tube.export import export_onnx
-        from pinstt.tube.network import TubeNet
-    except Exception:  # noqa: BLE001 - optional: any import failure means "skip this row"
-        return None
-    torch.set_num_threads(1)
+    case, spec = load_case_and_spec(ROOT / "specs" / f"{name}.yaml")
     torch.manual_seed(0)
-    net = TubeNet(3, 20.0, 64, 3, "tanh", r_floor=0.05)
-    path = tmp / "random_tube.onnx"
-    export_onnx(net, path, {}, np.linspace(0.0, 20.0, 21), 1e-5)
-    return path
+    net = build_network(spec, case).double()
+    with torch.no_grad():
+        net.head.weight.mul_(30.0)
+    return net.params(), "random weights (no artifacts)"
+
+
+def record(name: str, net: Any, steps: int) -> dict[str, Any]:
+    """A closed loop of ``steps`` steps (the case's plant and Python controller, float64 tube):
+    the states, and for the arm the joints and Jacobians."""
+    from pinstt.ccode.export import case_controller
+    from pinstt.commands.common import load_case_and_spec
+    from pinstt.sim.closed_loop import simulate
+    from pinstt.tube.bounds import evaluate
+
+    case, spec = load_case_and_spec(ROOT / "specs" / f"{name}.yaml")
+    plant, ctl = case_controller(case, spec)
+    dt = float(case.simulation["dt"])
+    steps = min(steps, int(round(net.t_final / dt)))
+    jacs: list[np.ndarray] = []
+    qs: list[np.ndarray] = []
+    if case.system["model"] == "franka":
+        measure = plant.measure
+
+        def logged() -> Any:
+            meas = measure()
+            jacs.append(meas.extra["jacobian"][0].copy())
+            qs.append(meas.extra["q"][0].copy())
+            return meas
+
+        plant.measure = logged
+    rec = simulate(lambda t: evaluate(net, t), plant, ctl, steps * dt, dt, time_single=False)
+    out = {"case": case, "spec": spec, "plant": plant, "ctl": ctl, "t": rec.t, "x": rec.x[:, 0],
+           "v": rec.v[:, 0], "c": rec.c, "r": rec.r, "dc": rec.dc, "dr": rec.dr}
+    if jacs:
+        out.update(q=np.array(qs), dq=rec.extra["dq"][:, 0], jac=np.array(jacs))
+    return out
+
+
+def python_rows(rec: dict[str, Any], net: Any, tmp: Path, repeats: int,
+                rollouts: int) -> dict[str, str]:
+    """Per-step Python times: onnxruntime + law, the law alone, and batched per rollout."""
+    from pinstt.systems.base import Measurement, TubeSample
+    from pinstt.tube.export import export_onnx
+    from pinstt.tube.float32 import float32_error_bound
+    from pinstt.tube.model import TubeModel
+
+    bound = float32_error_bound(net, 256).worst
+    onnx = tmp / "tube.onnx"
+    export_onnx(net, onnx, {}, np.linspace(0.0, net.t_final, 9), tolerance=bound)
+    model = TubeModel(onnx, uncertified=True)
+    ctl, t, n = rec["ctl"], rec["t"], rec["t"].size
+    out: dict[str, str] = {}
+    arm = "jac" in rec
+    if arm:
+        extra = [{"q": rec["q"][k][None], "dq": rec["dq"][k][None], "jacobian": rec["jac"][k][None]}
+                 for k in range(n)]
+        meas = [Measurement(rec["x"][k][None], rec["v"][k][None], extra[k]) for k in range(n)]
+    else:
+        meas = [Measurement(rec["x"][k][None], rec["v"][k][None]) for k in range(n)]
+
+    def ort_step(k: int) -> object:
+        c, r, dc, dr = model.evaluate(np.array([t[k]]))
+        if arm:
+            return ctl(TubeSample(float(t[k]), c[0], float(r[0]), dc[0], float(dr[0])), meas[k])
+        return ctl.single(float(t[k]), rec["x"][k].tolist(), rec["v"][k].tolist(),
+                          c[0].tolist(), float(r[0]), dc[0].tolist(), float(dr[0]))
+
+    ns = per_call_ns(ort_step, n, 1)
+    out["py_ort"] = f"{np.median(ns) / 1e3:.1f}"
+    if not arm:
+        xs, vs, cs = rec["x"].tolist(), rec["v"].tolist(), rec["c"].tolist()
+        dcs, rs, drs = rec["dc"].tolist(), rec["r"].tolist(), rec["dr"].tolist()
+        ns = per_call_ns(lambda k: ctl.single(t[k], xs[k], vs[k], cs[k], rs[k], dcs[k], drs[k]),
+                         n, repeats)
+        out["py_law"] = f"{np.median(ns) / 1e3:.2f}"
+        rng = np.random.default_rng(0)
+        xb = rec["x"][:, None] + rng.normal(scale=0.01, size=(n, rollouts, net.dim))
+        vb = rec["v"][:, None] + rng.normal(scale=0.01, size=(n, rollouts, net.dim))
+        samples = [TubeSample(float(t[k]), rec["c"][k], float(rec["r"][k]), rec["dc"][k],
+                              float(rec["dr"][k])) for k in range(n)]
+        ns = per_call_ns(lambda k: ctl(samples[k], Measurement(xb[k], vb[k])), n, 1)
+        out["py_batch"] = f"{rollouts / np.median(ns) * 1e9:.3g}"
+    else:
+        out["py_law"], out["py_batch"] = "-", "-"
+    return out
+
+
+def c_rows(name: str, rec: dict[str, Any], net: Any, artifacts: Path, tmp: Path, repeats: int,
+           rollouts: int) -> tuple[dict[str, str], str]:
+    """Per-step and batched times of the compiled controller, built -O2 and -O2 -march=native."""
+    from pinstt.ccode.build import CFLAGS, find_compiler
+    from pinstt.ccode.source import is_arm, write_sources
+
+    folder = artifacts / name / "controller"
+    source = "artifacts controller/"
+    if not (folder / "controller.c").is_file():
+        folder = tmp / "controller"
+        write_sources(folder, net, rec["ctl"], {"pinstt_version": "benchmark",
+                                               "float32_error_bound": "0"})
+        source = "generated from the tube"
+    arm = is_arm(rec["ctl"])
+    rows = [np.concatenate([[rec["t"][k]], rec["x"][k],
+                            *((rec["q"][k], rec["dq"][k], rec["jac"][k].reshape(-1)) if arm
+                              else (rec["v"][k],))]) for k in range(rec["t"].size)]
+    states = tmp / "states.bin"
+    with open(states, "wb") as handle:
+        handle.write(np.int64(len(rows)).tobytes())
+        handle.write(np.ascontiguousarray(np.array(rows), dtype=np.float64).tobytes())
+    (tmp / "harness.c").write_text(HARNESS.replace("BLOCK", str(BLOCK)))
+    out: dict[str, str] = {}
+    for key, extra in (("c_o2", ()), ("c_native", ("-march=native",))):
+        exe = tmp / f"harness_{key}"
+        cmd = [*find_compiler(), *CFLAGS, *extra, *(("-DPINSTT_ARM",) if arm else ()), "-I",
+               str(folder), str(folder / "controller.c"), str(tmp / "harness.c"), "-o", str(exe),
+               "-lm"]
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        done = subprocess.run([str(exe), str(states), str(repeats), str(rollouts)], check=True,
+                              capture_output=True, text=True)
+        med, p99, best, per_s, _ = done.stdout.split()
+        out[key] = f"{float(med) / 1e3:.3f} (p99 {float(p99) / 1e3:.2f})"
+        out[key + "_batch"] = f"{float(per_s):.3g}"
+    return out, source
 
 
 def main() -> None:
-    """Time the controller paths and print the table."""
+    """Measure every requested case and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tube", type=Path, help="a verified.onnx for the per-step ORT row")
-    parser.add_argument("--rollouts", type=int, default=1000, help="batched rollouts")
-    parser.add_argument("--repeats", type=int, default=5, help="sweeps over the 2001 steps")
+    parser.add_argument("--cases", nargs="*", default=CASES, choices=CASES)
+    parser.add_argument("--artifacts", type=Path, default=ROOT / "artifacts")
+    parser.add_argument("--steps", type=int, default=2000, help="recorded closed-loop steps")
+    parser.add_argument("--rollouts", type=int, default=1000, help="robots per batched call")
+    parser.add_argument("--repeats", type=int, default=5, help="sweeps over the steps")
     args = parser.parse_args()
-
-    plant = make_plant(SYSTEM, None)
-    ctl = plant.make_controller(CONTROLLER)
-    rec = simulate(analytic_tube, plant, ctl, 20.0, 0.01, time_single=False)
-    steps = rec.t.shape[0]
-    ts, xs, vs = rec.t.tolist(), rec.x[:, 0].tolist(), rec.v[:, 0].tolist()
-    cs, rs = rec.c.tolist(), rec.r.tolist()
-    single = ctl.single
-    rows: list[tuple[str, str, str, str]] = []
-
-    def fmt_us(ns: np.ndarray) -> tuple[str, str]:
-        return f"{np.median(ns) / 1e3:.2f}", f"{np.percentile(ns, 99) / 1e3:.2f}"
-
-    c0, r0 = cs[0], rs[0]
-    ns = per_step_ns(lambda k: single(ts[k], xs[k], vs[k], c0, r0), steps, args.repeats)
-    rows.append(("1 rollout, controller only (fast path)", *fmt_us(ns), "-"))
-    ns = per_step_ns(lambda k: single(ts[k], xs[k], vs[k], cs[k], rs[k]), steps, args.repeats)
-    rows.append(("1 rollout, + tube lookup (precomputed grid)", *fmt_us(ns), "-"))
-
-    model_path = args.tube
-    with tempfile.TemporaryDirectory() as tmp:
-        if model_path is None:
-            model_path = random_onnx(Path(tmp))
-        if model_path is not None:
-            from pinstt.tube.model import TubeModel
-
-            model = TubeModel(model_path, threads=1, uncertified=True)  # timing only
-            t_end = float(model.t_final or 20.0)
-
-            def ort_step(k: int) -> object:
-                c, r, _, _ = model.evaluate(np.array([min(ts[k], t_end)]))
-                return single(ts[k], xs[k], vs[k], c[0].tolist(), float(r[0]))
-
-            if model.dim == 3:
-                ns = per_step_ns(ort_step, steps, 1)
-                rows.append((f"1 rollout, + onnxruntime per step ({Path(model_path).name})",
-                             *fmt_us(ns), "-"))
-            else:
-                print(f"note: {model_path} has dim {model.dim}, not 3; ORT row skipped",
-                      file=sys.stderr)
-        else:
-            print("note: no ONNX tube (tube package unavailable); ORT row skipped",
-                  file=sys.stderr)
-
-    x1, v1 = rec.x[:, :1], rec.v[:, :1]
-    samples = [TubeSample(ts[k], rec.c[k], rs[k], rec.dc[k], float(rec.dr[k]))
-               for k in range(steps)]
-    ns = per_step_ns(lambda k: ctl(samples[k], Measurement(x1[k], v1[k])), steps, 1)
-    rows.append(("1 rollout, vectorised numpy path", *fmt_us(ns), "-"))
-
-    n = args.rollouts
-    rng = np.random.default_rng(0)
-    xb = rec.x[:, :1] + rng.normal(scale=0.05, size=(steps, n, 3))
-    vb = rec.v[:, :1] + rng.normal(scale=0.05, size=(steps, n, 3))
-    ns = per_step_ns(lambda k: ctl(samples[k], Measurement(xb[k], vb[k])), steps, 1)
-    med = float(np.median(ns))
-    rows.append((f"{n} rollouts, controller per step", *fmt_us(ns), f"{n / med * 1e9:.3g}"))
-    plant.reset(n)
-
-    def loop_step(k: int) -> None:
-        out = ctl(samples[k], plant.measure())
-        plant.step(out.u, 0.01, ts[k], samples[k])
-
-    ns = per_step_ns(loop_step, steps, 1)
-    med = float(np.median(ns))
-    rows.append((f"{n} rollouts, controller + plant step", *fmt_us(ns), f"{n / med * 1e9:.3g}"))
-
-    print(f"controller speed (quadrotor limits, {steps} steps of 0.01 s; timer overhead "
-          f"{timer_overhead_ns():.0f} ns per call is included)")
-    head = ("path", "median us/step", "p99 us/step", "agent-steps/s")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    rows = []
+    for name in args.cases:
+        net, label = case_tube(name, args.artifacts)
+        rec = record(name, net, args.steps)
+        with tempfile.TemporaryDirectory() as tmp_name:
+            tmp = Path(tmp_name)
+            py = python_rows(rec, net, tmp, args.repeats, args.rollouts)
+            cc, source = c_rows(name, rec, net, args.artifacts, tmp, args.repeats, args.rollouts)
+        width = net.head_w.shape[1]
+        rows.append((name, f"{len(net.hidden)}x{width} {net.activation}, {label}",
+                     str(rec["t"].size), py["py_ort"], py["py_law"], cc["c_o2"], cc["c_native"],
+                     cc["c_o2_batch"], py["py_batch"], str(PAPER_US.get(name, "-"))))
+        print(f"{name}: done ({source})", file=sys.stderr)
+    load = os.getloadavg()
+    print(f"controller speed, {platform.machine()} {os.cpu_count()} CPUs, load average "
+          f"{load[0]:.1f} (timings under load are noisy); C: one core, warm cache, blocks of "
+          f"{BLOCK} consecutive recorded steps (median block / {BLOCK}); Python: median per call")
+    head = ("case", "tube network", "steps", "Python: ORT + law µs/step",
+            "Python: law only µs/step", "C -O2 µs/step", "C -O2 -march=native µs/step",
+            f"C batched robots/s ({args.rollouts} per call, -O2)",
+            f"Python batched rollouts/s ({args.rollouts})", "paper µs/step")
     print("| " + " | ".join(head) + " |")
     print("|" + "|".join("---" for _ in head) + "|")
     for row in rows:
         print("| " + " | ".join(row) + " |")
-    print("paper (Sec. 5, per-step online control synthesis): 3.17 us (omnibot, formation), "
-          "3.41 us (quadrotor), 5.42 us (Franka). Targets: <= 3 us single, >= 1e7 batched.")
+    print("C per step: the whole step (tube c, r, c', r' at t and the two-stage law); the arm: "
+          "the task-space law with J given. Paper: Sec. 5 / 7 online control per step.")
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ SHOWN = ("PINSTT (ours)", "MILP + PD", "MPC", "CBF-QP", "PPC", "STT (SMT, z3)",
          "Gradient (stlcg) + PD")
 
 
-def method_figures(results: Path) -> list[Path]:
+def method_figures(results: Path, out: Path = OUT) -> list[Path]:
     """One figure per benchmark task with every method's nominal trajectory."""
     data = np.load(results)
     runs: dict[str, list[tuple[str, np.ndarray]]] = {}
@@ -45,19 +45,19 @@ def method_figures(results: Path) -> list[Path]:
         items.sort(key=lambda r: SHOWN.index(r[0]))
         regions = region_primitives(dict(spec.regions), region_roles(spec))
         paths.append(plot_methods(items, regions,
-                                  OUT / f"compare_{task}.png", f"{task}: every method, nominal",
+                                  out / f"compare_{task}.png", f"{task}: every method, nominal",
                                   spec.layout.components))
     return paths
 
 
-def case_figures(case: str) -> list[Path]:
+def case_figures(case: str, out: Path = OUT, artifacts: Path = ROOT / "artifacts") -> list[Path]:
     """Simulate the case's nominal scenario and draw its three figures."""
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / f"{case}.mcap"
         subprocess.run(["pinstt", "simulate", "--case", f"specs/{case}.yaml", "--tube",
-                        f"artifacts/{case}/verified.onnx", "-o", str(log), "--rollouts", "1"],
+                        str(artifacts / case / "verified.onnx"), "-o", str(log), "--rollouts", "1"],
                        cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
-        return plot_run(log, OUT)
+        return plot_run(log, out)
 
 
 def shrink(path: Path) -> None:
@@ -73,14 +73,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", type=Path)
     parser.add_argument("--cases", nargs="*", default=[])
+    parser.add_argument("--out", type=Path, default=OUT, help="folder of the figures")
+    parser.add_argument("--artifacts", type=Path, default=ROOT / "artifacts",
+                        help="where the cases' verified.onnx are")
     args = parser.parse_args()
-    OUT.mkdir(parents=True, exist_ok=True)
-    paths = method_figures(args.results) if args.results else []
+    args.out.mkdir(parents=True, exist_ok=True)
+    paths = method_figures(args.results, args.out) if args.results else []
     for case in args.cases:
-        paths += case_figures(case)
+        paths += case_figures(case, args.out, args.artifacts.resolve())
     for p in paths:
         shrink(p)
-        print(f"{p.relative_to(ROOT)}  {p.stat().st_size // 1024} kB")
+        print(f"{p}  {p.stat().st_size // 1024} kB")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from pinstt.tube.export import export_onnx
+from pinstt.tube.float32 import float32_error_bound
 from pinstt.tube.model import TubeModel
 from pinstt.tube.network import TubeNet
 
@@ -48,7 +49,8 @@ def main() -> None:
             torch.manual_seed(depth)
             net = TubeNet(args.dim, t_final, 64, depth, "tanh", r_floor=0.05)
             path = Path(tmp) / f"tube_{depth}x64.onnx"
-            export_onnx(net, path, {}, np.linspace(0.0, t_final, 101), 1e-5)
+            bound = float32_error_bound(net, 1024).worst  # timing only: the bound itself
+            export_onnx(net, path, {}, np.linspace(0.0, t_final, 101), bound)
             model = TubeModel(path, threads=args.threads, uncertified=True)  # a random net
             sess = model._session  # raw session: the runtime's own cost, no numpy wrapping
             one = np.array([12.3], dtype=np.float32)

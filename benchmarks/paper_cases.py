@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the built cases (``--artifacts``)
+ARTIFACTS = ROOT / "artifacts"
 sys.path.insert(0, str(ROOT))
 
 from pinstt.baselines import ours  # noqa: E402
@@ -37,7 +39,7 @@ def in_process_text(case: str, paper_off: float) -> str:
     """The case's offline stages run here (ours.synthesise): their times, against the paper's,
     and whether the tube is certified and the workflow's own; or why they failed."""
     try:
-        syn = ours.synthesise(case, ROOT / "specs", ROOT / "artifacts")
+        syn = ours.synthesise(case, ROOT / "specs", ARTIFACTS)
     except PinsttError as exc:
         return f"failed: {str(exc).splitlines()[0][:120]}"
     same = {True: "same tube", False: "OTHER tube", None: "no workflow tube"}[syn["same_tube"]]
@@ -49,15 +51,15 @@ def in_process_text(case: str, paper_off: float) -> str:
 def row(case: str, in_process: bool) -> str:
     """One table row (or the reason there is none)."""
     paper_off, paper_on = PAPER[case]
-    stages = ours.stage_seconds(case, ROOT / "artifacts")
-    off = ours.offline_seconds(case, ROOT / "artifacts")
-    cpu = ours.offline_seconds(case, ROOT / "artifacts", "cpu_time")
+    stages = ours.stage_seconds(case, ARTIFACTS)
+    off = ours.offline_seconds(case, ARTIFACTS)
+    cpu = ours.offline_seconds(case, ARTIFACTS, "cpu_time")
     off_text = f"{off:.1f} ({cpu:.1f} CPU)" if stages else "–"
     here = in_process_text(case, paper_off) if in_process else "–"
     try:
-        r, _ = ours.simulate(case, "nominal", ROOT / "specs", ROOT / "artifacts")
+        r, _ = ours.simulate(case, "nominal", ROOT / "specs", ARTIFACTS)
     except PinsttError as exc:
-        export_log = ROOT / "artifacts" / case / "logs" / "export.log"
+        export_log = ARTIFACTS / case / "logs" / "export.log"
         why = str(exc).splitlines()[0]
         if export_log.is_file() and export_log.read_text().strip():
             why = f"export failed: {export_log.read_text().strip().splitlines()[0][:160]}"
@@ -74,11 +76,15 @@ def _stage_text(stages: dict[str, float]) -> str:
 
 
 def main() -> None:
+    global ARTIFACTS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", nargs="*", default=CASES, choices=CASES)
     parser.add_argument("--processes-only", action="store_true",
                         help="do not rerun the offline stages in this process")
+    parser.add_argument("--artifacts", type=Path, default=ARTIFACTS,
+                        help="the built cases (default: artifacts/)")
     args = parser.parse_args()
+    ARTIFACTS = args.artifacts
     print(f"machine: {platform.processor() or platform.machine()}, CPU only, one thread per stage; "
           f"load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores\n")
     print("| case | offline in process (s) | offline as CLI processes (s) | paper offline s "

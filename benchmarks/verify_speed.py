@@ -19,6 +19,7 @@ from pinstt.errors import InfeasibleError, NoTubeFoundError
 from pinstt.stl import parse_file
 from pinstt.tube.collocation import make_collocation
 from pinstt.tube.export import export_onnx
+from pinstt.tube.float32 import float32_error_bound
 from pinstt.tube.model import TubeModel
 from pinstt.tube.train import train
 from pinstt.tube.verify import verify_tube
@@ -57,7 +58,8 @@ def main() -> None:
         cells = sum(c.detail.get("cells", 0) for c in v.checks)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "tube.onnx"
-            export_onnx(net, path, {}, coll.t, tolerance=1e-4)
+            bound = float32_error_bound(net, 1024).worst  # timing only: the bound itself
+            export_onnx(net, path, {}, coll.t, tolerance=bound)
             model = TubeModel(path, uncertified=True)  # timing the evaluation only
             one = np.array([1.0], dtype=np.float32)
             for _ in range(50):  # warm-up
