@@ -22,6 +22,7 @@ _LAZY = {
     "TubeModel": "pinstt.tube.model",
     "controller_for_case": "pinstt.sim.scenario",
     "TwoStageController": "pinstt.control.controller",
+    "OnlineController": "pinstt.control.online",
     "TubeSample": "pinstt.systems.base",
     "Measurement": "pinstt.systems.base",
     # artifact readers

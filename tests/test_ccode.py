@@ -336,3 +336,36 @@ def test_cli_export_and_simulate_with_the_compiled_controller(tmp_path: Path) ->
         source.write_text(source.read_text().replace("0x", "0X", 1))
         assert main(["simulate", "--case", "specs/quadrotor.yaml", "--tube",
                      f"{a}/verified.onnx", "--controller", "c", "-o", f"{a}/sim/x.mcap"]) != 0
+
+
+def _doc_blocks(fence: str) -> list[str]:
+    """The code blocks of docs/controller-on-robot.md fenced with ```<fence>."""
+    text = (ROOT / "docs" / "controller-on-robot.md").read_text()
+    parts = text.split(f"```{fence}\n")[1:]
+    return [p.split("```", 1)[0] for p in parts]
+
+
+def test_the_docs_c_main_and_cxx_loop_compile_and_run(tmp_path: Path) -> None:
+    controller = _point_mass("feedforward", {"kind": "tanh_cubic", "gain": 5}, 1, "shared", 1.0)
+    net = _net4()
+    write_sources(tmp_path, net, controller, {**PROVENANCE, "float32_error_bound": "1e-3"})
+    cc = find_compiler()
+    subprocess.run([*cc, "-std=c99", "-O2", "-ffp-contract=off", "-c",
+                    str(tmp_path / "controller.c"), "-o", str(tmp_path / "controller.o")],
+                   check=True)
+    (c_main,) = _doc_blocks("c")
+    (tmp_path / "main.c").write_text(c_main)
+    subprocess.run([*cc, "-std=c99", "-Wall", "-Werror", "-I", str(tmp_path),
+                    str(tmp_path / "main.c"), str(tmp_path / "controller.o"), "-o",
+                    str(tmp_path / "main"), "-lm"], check=True)
+    run = subprocess.run([str(tmp_path / "main")], capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.startswith("status 0"), run.stdout
+    cxx = shutil.which("c++")
+    if cxx is None:
+        pytest.skip("no C++ compiler for the C++ example")
+    (loop,) = _doc_blocks("cpp")
+    (tmp_path / "loop.cpp").write_text(loop)
+    subprocess.run([cxx, "-std=c++17", "-Wall", "-Werror", "-I", str(tmp_path),
+                    str(tmp_path / "loop.cpp"), str(tmp_path / "controller.o"), "-o",
+                    str(tmp_path / "loop"), "-lm"], check=True)
+    assert subprocess.run([str(tmp_path / "loop")], timeout=30).returncode == 0
