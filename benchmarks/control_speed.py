@@ -152,6 +152,50 @@ int main(int argc, char **argv)
 """
 
 
+CALIBRATION = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+static int cmp(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+int main(void)
+{
+    struct timespec a, b;
+    static double rate[1000];
+    long i, k, x = 0;
+    for (k = 0; k < 1000; ++k) {  /* short blocks, as the controller is timed */
+        clock_gettime(CLOCK_MONOTONIC, &a);
+        for (i = 0; i < 20000L; ++i) {
+            __asm__ volatile("" : "+r"(x));
+            x += i;
+        }
+        clock_gettime(CLOCK_MONOTONIC, &b);
+        rate[k] = 2e-5 / ((b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec));
+    }
+    qsort(rate, 1000, sizeof(double), cmp);
+    printf("%.2f\n", rate[500]);
+    return (int)(x & 1) * 0;
+}
+"""
+
+
+def core_speed(tmp: Path) -> str:
+    """G iterations/s of a one-cycle dependent add chain in short blocks (median): the core's
+    speed while the process runs (a free core runs it at its clock rate, 2.5-3.5 G/s on current
+    x86_64; less means a shared or throttled core)."""
+    from pinstt.ccode.build import find_compiler
+
+    (tmp / "cal.c").write_text(CALIBRATION)
+    subprocess.run([*find_compiler(), "-O2", str(tmp / "cal.c"), "-o", str(tmp / "cal")],
+                   check=True, capture_output=True)
+    return subprocess.run([str(tmp / "cal")], check=True, capture_output=True,
+                          text=True).stdout.strip()
+
+
 def per_call_ns(step: Callable[[int], object], steps: int, repeats: int) -> np.ndarray:
     """Per-call times (ns) of ``step(k)`` over the steps, ``repeats`` sweeps after a warm-up."""
     perf = time.perf_counter_ns
@@ -320,6 +364,8 @@ def main() -> None:
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     rows = []
+    with tempfile.TemporaryDirectory() as tmp_name:
+        speed_before = core_speed(Path(tmp_name))
     for name in args.cases:
         net, label = case_tube(name, args.artifacts)
         rec = record(name, net, args.steps)
@@ -333,8 +379,11 @@ def main() -> None:
                      cc["c_o2_batch"], py["py_batch"], str(PAPER_US.get(name, "-"))))
         print(f"{name}: done ({source})", file=sys.stderr)
     load = os.getloadavg()
+    with tempfile.TemporaryDirectory() as tmp_name:
+        speed_after = core_speed(Path(tmp_name))
     print(f"controller speed, {platform.machine()} {os.cpu_count()} CPUs, load average "
-          f"{load[0]:.1f} (timings under load are noisy); C: one core, warm cache, blocks of "
+          f"{load[0]:.1f}; one-cycle add chain {speed_before} / {speed_after} G/s before / after "
+          f"(a free core: its clock rate; timings under load are noisy); C: one core, warm cache, blocks of "
           f"{BLOCK} consecutive recorded steps (median block / {BLOCK}); Python: median per call")
     head = ("case", "tube network", "steps", "Python: ORT + law µs/step",
             "Python: law only µs/step", "C -O2 µs/step", "C -O2 -march=native µs/step",

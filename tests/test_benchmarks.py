@@ -55,7 +55,7 @@ def built(tmp_path_factory) -> Path:  # noqa: ANN001
         src = ROOT / name
         (shutil.copytree if src.is_dir() else shutil.copy)(src, root / name)
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    subprocess.run([sys.executable, "-m", "snakemake", "--cores", "1", "--quiet", *TARGETS],
+    subprocess.run([sys.executable, "-m", "snakemake", "--cores", "1", *TARGETS],
                    cwd=root, env=env, check=True, capture_output=True, text=True)
     return root
 
@@ -69,5 +69,7 @@ def test_benchmark_smoke_run(name: str, built: Path, tmp_path: Path) -> None:
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     done = subprocess.run([sys.executable, str(BENCHMARKS / f"{name}.py"), *args], cwd=built,
                           env=env, capture_output=True, text=True, timeout=1800)
+    if done.returncode == 77:  # the script's own "cannot run here" (e.g. no SLURM cluster)
+        pytest.skip(f"{name}: {(done.stdout + done.stderr).strip().splitlines()[-1][:300]}")
     assert done.returncode == 0, f"{name}: exit {done.returncode}\n{done.stderr[-3000:]}"
     assert done.stdout.strip(), f"{name}: printed nothing"
