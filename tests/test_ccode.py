@@ -369,3 +369,29 @@ def test_the_docs_c_main_and_cxx_loop_compile_and_run(tmp_path: Path) -> None:
                     str(tmp_path / "loop.cpp"), str(tmp_path / "controller.o"), "-o",
                     str(tmp_path / "loop"), "-lm"], check=True)
     assert subprocess.run([str(tmp_path / "loop")], timeout=30).returncode == 0
+
+
+@pytest.mark.parametrize("name", ["franka", "formation"])
+def test_many_robots_in_one_call_equal_one_call_each(shipped, name: str) -> None:
+    net, plant, controller, compiled, _, _ = shipped(name)
+    states = random_states(controller, plant, net, 3, seed=7)
+    t = states[0][0]
+    single = []
+    for _, _, meas in states:
+        if compiled.arm:
+            ex = meas.extra
+            single.append(compiled.control_ex(t, meas.x[0], ex["q"][0], ex["dq"][0],
+                                              ex["jacobian"][0])[1][0])
+        else:
+            single.append(compiled.control_ex(t, meas.x[0], meas.v[0])[1][0])
+    x = np.concatenate([m.x[0] for _, _, m in states])
+    out = np.zeros(3 * compiled.p)
+    if compiled.arm:
+        q, dq, jac = (np.concatenate([m.extra[k][0].reshape(-1) for _, _, m in states])
+                      for k in ("q", "dq", "jacobian"))
+        status = compiled.lib.pinstt_control_many(t, 3, x, q, dq, jac, out)
+    else:
+        v = np.concatenate([m.v[0] for _, _, m in states])
+        status = compiled.lib.pinstt_control_many(t, 3, x, v, out)
+    assert status == 0
+    np.testing.assert_array_equal(out.reshape(3, -1), np.array(single))

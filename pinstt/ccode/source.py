@@ -38,13 +38,18 @@ def _c_string(text: str) -> str:
     return text.replace("\\", "\\\\").replace('"', '\\"')
 
 
+def _comment_text(value: Any) -> str:
+    """``value`` as one line that cannot end a C comment."""
+    return " ".join(str(value).split()).replace("*/", "* /")
+
+
 def _header(net: NetParams, controller: Any, provenance: dict[str, Any]) -> str:
     """The text of controller.h."""
     arm = is_arm(controller)
     m = net.dim
     p = int(controller.taubar.shape[0])
     record = json.dumps(provenance, sort_keys=True, separators=(",", ":"))
-    comment = "\n".join(f" *   {k}: {provenance[k]}" for k in sorted(provenance))
+    comment = "\n".join(f" *   {k}: {_comment_text(provenance[k])}" for k in sorted(provenance))
     lines = [
         "/* pinstt controller: the certified tube and its two-stage law, generated C99.",
         " *",
@@ -251,11 +256,23 @@ int pinstt_control(double t, const double x[PINSTT_M], const double q[PINSTT_P],
 int pinstt_control_many(double t, int n, const double *x, const double *q, const double *dq,
                         const double *jac, double *tau)
 {
-    int k, status = PINSTT_OK;
+    double c[PINSTT_M], dc[PINSTT_M], r, dr, v_ref[PINSTT_M], qdot_ref[PINSTT_P];
+    double e_v[PINSTT_P], gamma[PINSTT_P];
+    int k, status = isfinite(t) ? PINSTT_OK : PINSTT_NOT_FINITE;
+    if (status == PINSTT_OK) pinstt_tube(t, c, &r, dc, &dr);
     for (k = 0; k < n; ++k) {
-        status |= pinstt_control(t, x + (long)k * PINSTT_M, q + (long)k * PINSTT_P,
-                                 dq + (long)k * PINSTT_P, jac + (long)k * PINSTT_M * PINSTT_P,
-                                 tau + (long)k * PINSTT_P);
+        const double *xk = x + (long)k * PINSTT_M, *qk = q + (long)k * PINSTT_P;
+        const double *dqk = dq + (long)k * PINSTT_P, *jk = jac + (long)k * PINSTT_M * PINSTT_P;
+        double *tk = tau + (long)k * PINSTT_P;
+        if (status == PINSTT_NOT_FINITE || !(pinstt_finite(xk, PINSTT_M)
+                                             && pinstt_finite(qk, PINSTT_P)
+                                             && pinstt_finite(dqk, PINSTT_P)
+                                             && pinstt_finite(jk, PINSTT_M * PINSTT_P))) {
+            memset(tk, 0, sizeof(double) * PINSTT_P);
+            status |= PINSTT_NOT_FINITE;
+            continue;
+        }
+        status |= pinstt_law(t, c, r, dc, dr, xk, qk, dqk, jk, tk, v_ref, qdot_ref, e_v, gamma);
     }
     return status;
 }
