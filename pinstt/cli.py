@@ -47,7 +47,7 @@ _HELP = {
     "sample": "collocation points for a case -> collocation.npz",
     "train": "train the physics-informed tube network -> tube.npz",
     "verify": "prove the tube over continuous time -> certificate.json",
-    "export": "write verified.onnx for a certified tube",
+    "export": "write verified.onnx and/or the C controller for a certified tube",
     "simulate": "closed loop through verified.onnx -> sim/<scenario>.mcap + .json",
     "plot": "figures (PNG) from a simulation MCAP log",
     "inspect": "print an artifact's metadata and its chain back to the spec",
