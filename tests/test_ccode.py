@@ -207,7 +207,7 @@ def test_edited_controller_is_refused(tmp_path: Path) -> None:
     controller = _point_mass("feedforward", {"kind": "tanh_cubic", "gain": 5}, 1, "shared", 1.0)
     net = _net4()
     write_sources(tmp_path, net, controller, {**PROVENANCE, "float32_error_bound": "1e-3"})
-    assert check_sources(tmp_path, net, controller)["case"] == "test"
+    assert check_sources(tmp_path, net, controller)[0]["case"] == "test"
     source = tmp_path / "controller.c"
     text = source.read_text()
     first = text.index("pinstt_b0[24] = {") + len("pinstt_b0[24] = {\n    ")
@@ -302,8 +302,8 @@ def test_math_routines_within_their_stated_accuracy(tmp_path: Path) -> None:
 def test_export_needs_something_to_write(tmp_path: Path, capsys) -> None:
     from pinstt.cli import main
 
-    code = main(["export", "--tube", str(tmp_path / "t.npz"), "--certificate",
-                 str(tmp_path / "c.json")])
+    code = main(["export", "--case", str(SPECS / "quadrotor.yaml"), "--tube",
+                 str(tmp_path / "t.npz"), "--certificate", str(tmp_path / "c.json")])
     assert code != 0 and "nothing to write" in capsys.readouterr().err
 
 
@@ -317,8 +317,9 @@ def test_cli_export_and_simulate_with_the_compiled_controller(tmp_path: Path) ->
 
     with built_case(tmp_path, "quadrotor") as root:
         a = "artifacts/quadrotor"
-        assert main(["export", "--tube", f"{a}/tube.npz", "--certificate",
-                     f"{a}/certificate.json", "--controller", f"{a}/controller"]) == 0
+        assert main(["export", "--case", "specs/quadrotor.yaml", "--tube", f"{a}/tube.npz",
+                     "--certificate", f"{a}/certificate.json", "--controller",
+                     f"{a}/controller"]) == 0
         record = read_provenance(root / a / "controller")
         onnx_meta = json.loads(json.dumps(record))
         assert onnx_meta["kind"] == "controller" and float(onnx_meta["float32_error_bound"]) > 0

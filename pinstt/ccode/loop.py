@@ -22,18 +22,20 @@ from pinstt.systems.base import ControlOutput, Measurement, TubeSample
 def compiled_loop(folder: Path, tube: Any, case: Any, spec: Any, build_dir: Path) -> "CompiledLoop":
     """Check, compile and load the C controller in ``folder`` for a certified TubeModel."""
     from pinstt.ccode.export import case_controller, load_compiled
-    from pinstt.ccode.source import check_sources
+    from pinstt.ccode.source import HEADER_NAME, SOURCE_NAME, check_sources
     from pinstt.tube.custody import WEIGHTS_KEY, net_from_embedded
 
     net = net_from_embedded(tube.metadata[WEIGHTS_KEY], str(tube.path))
     _, controller = case_controller(case, spec)
-    record = check_sources(Path(folder), net, controller)
+    record, texts = check_sources(Path(folder), net, controller)
     for key in ("weights_sha256", "spec_sha256", "case_sha256"):
         if record.get(key) != tube.metadata.get(key):
             raise CertificateError(f"{folder}: was generated for another {key[:-7]} than "
                                    f"{tube.path} ({key} differs); re-run 'pinstt export "
                                    "--controller' for this tube")
-    compiled = load_compiled(Path(folder), build_dir, controller, net.dim)
+    for name, text in zip((HEADER_NAME, SOURCE_NAME), texts):  # the checked bytes, compiled
+        (build_dir / name).write_text(text)
+    compiled = load_compiled(build_dir, build_dir, controller, net.dim)
     return CompiledLoop(compiled, float(tube.float32_bound))
 
 

@@ -308,14 +308,17 @@ def write_sources(folder: Path, net: NetParams, controller: Any,
     return paths
 
 
-def read_provenance(folder: Path) -> dict[str, Any]:
-    """The provenance record of a generated controller.h."""
+def _read(path: Path) -> str:
+    """A generated file's text, read once through :mod:`pinstt.inputs`."""
+    from pinstt.inputs import ARTIFACT_LIMIT, read_text
+
+    return read_text(path, "generated controller file", limit=ARTIFACT_LIMIT)
+
+
+def read_provenance(folder: Path, header: str | None = None) -> dict[str, Any]:
+    """The provenance record of a generated controller.h (its text, if already read)."""
     path = folder / HEADER_NAME
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ArtifactError(f"{path}: cannot read the generated controller ({exc.strerror}); "
-                            "write it with 'pinstt export --controller'") from None
+    text = _read(path) if header is None else header
     found = _PROVENANCE_RE.search(text)
     try:
         record = json.loads(re.sub(r"\\(.)", r"\1", found.group(1)))
@@ -327,23 +330,21 @@ def read_provenance(folder: Path) -> dict[str, Any]:
     return record
 
 
-def check_sources(folder: Path, net: NetParams, controller: Any) -> dict[str, Any]:
+def check_sources(folder: Path, net: NetParams, controller: Any
+                  ) -> tuple[dict[str, Any], tuple[str, str]]:
     """Refuse a controller folder unless both files are exactly what pinstt generates from the
-    certified weights ``net`` and ``controller``; return its provenance record."""
-    record = read_provenance(folder)
+    certified weights ``net`` and ``controller``; return its provenance record and the two
+    texts as read and checked (compile these, not the files again)."""
+    texts = (_read(folder / HEADER_NAME), _read(folder / SOURCE_NAME))
+    record = read_provenance(folder, texts[0])
     try:
         expected = controller_sources(net, controller, record)
     except (ValueError, KeyError):
         raise ArtifactError(f"{folder / HEADER_NAME}: its provenance record is incomplete") from None
-    for name, text in zip((HEADER_NAME, SOURCE_NAME), expected):
-        path = folder / name
-        try:
-            actual = path.read_text()
-        except OSError as exc:
-            raise ArtifactError(f"{path}: cannot read ({exc.strerror})") from None
+    for name, actual, text in zip((HEADER_NAME, SOURCE_NAME), texts, expected):
         if actual != text:
-            raise CertificateError(f"{path}: is not the controller pinstt generates from the "
-                                   "certified tube and this case's controller settings (edited, "
-                                   "or made for another tube or case); re-run 'pinstt export "
-                                   "--controller'")
-    return record
+            raise CertificateError(f"{folder / name}: is not the controller pinstt generates "
+                                   "from the certified tube and this case's controller settings "
+                                   "(edited, or made for another tube or case); re-run 'pinstt "
+                                   "export --controller'")
+    return record, texts

@@ -1,6 +1,6 @@
 """The controller of a certified case as one Python call per control step.
 
-``OnlineController("artifacts/quadrotor/verified.onnx")`` loads the tube (a certified
+``OnlineController("artifacts/quadrotor/verified.onnx", case="specs/quadrotor.yaml")`` loads the tube (a certified
 :class:`pinstt.TubeModel`, re-checked for its case) and builds the case's two-stage law exactly
 as ``pinstt simulate`` does; calling it with the time and the robot's state returns the input.
 It is the Python counterpart of the generated C controller (docs/controller-on-robot.md).
@@ -24,14 +24,13 @@ class OnlineController:
     Parameters
     ----------
     tube: the case's ``verified.onnx``.
-    case: its settings file (default: the one recorded at export).
+    case: its settings file (``specs/<case>.yaml``), which the tube must be certified for.
 
     Attributes: ``tube`` (the TubeModel), ``law`` (the Python controller object, e.g.
     :class:`pinstt.control.controller.TwoStageController`), ``arm``, ``t_final``.
     """
 
-    def __init__(self, tube: str | os.PathLike[str], *,
-                 case: str | os.PathLike[str] | None = None) -> None:
+    def __init__(self, tube: str | os.PathLike[str], *, case: str | os.PathLike[str]) -> None:
         """Load and re-check the tube; build the case's law."""
         from pinstt.ccode.export import case_controller
         from pinstt.ccode.source import is_arm
@@ -39,8 +38,7 @@ class OnlineController:
         from pinstt.tube.model import TubeModel
 
         self.tube = TubeModel(tube, case=case)
-        case_path = Path(case) if case is not None else Path(self.tube.metadata["case_path"])
-        settings, spec = load_case_and_spec(case_path)
+        settings, spec = load_case_and_spec(Path(case))
         _, self.law = case_controller(settings, spec)
         self.arm = is_arm(self.law)
         self.t_final = self.tube.t_final
