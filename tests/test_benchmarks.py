@@ -23,6 +23,7 @@ SMOKE: dict[str, list[str]] = {
     "control_speed": ["--cases", "quadrotor", "--artifacts", "{art}", "--steps", "64",
                       "--rollouts", "8", "--repeats", "1"],
     "figures": ["--cases", "quadrotor", "--artifacts", "{art}", "--out", "{tmp}/figures"],
+    "hostile_inputs": [],
     "new_tasks": ["--tasks", "1", "--keep", "{tmp}/tasks"],
     "onnx_latency": ["--calls", "10", "--batch-calls", "2"],
     "paper_cases": ["--cases", "quadrotor", "--processes-only", "--artifacts", "{art}"],
@@ -51,7 +52,7 @@ def test_every_benchmark_has_a_smoke_run() -> None:
 def built(tmp_path_factory) -> Path:  # noqa: ANN001
     """A scratch copy of the workflow with the quadrotor and stlcg-1 built."""
     root = tmp_path_factory.mktemp("bench")
-    for name in ("Snakefile", "workflow", "config", "specs"):
+    for name in ("workflow", "config", "specs"):
         src = ROOT / name
         (shutil.copytree if src.is_dir() else shutil.copy)(src, root / name)
     env = {**os.environ, "OMP_NUM_THREADS": "1"}

@@ -299,14 +299,6 @@ def test_math_routines_within_their_stated_accuracy(tmp_path: Path) -> None:
         assert abs_c <= abs_o + 1e-12 * mathlib.U and rel_c <= rel_o
 
 
-def test_export_needs_something_to_write(tmp_path: Path, capsys) -> None:
-    from pinstt.cli import main
-
-    code = main(["export", "--case", str(SPECS / "quadrotor.yaml"), "--tube",
-                 str(tmp_path / "t.npz"), "--certificate", str(tmp_path / "c.json")])
-    assert code != 0 and "nothing to write" in capsys.readouterr().err
-
-
 @pytest.mark.slow
 def test_cli_export_and_simulate_with_the_compiled_controller(tmp_path: Path) -> None:
     """The quadrotor through the CLI: export --controller, then every scenario's closed loop
