@@ -33,6 +33,7 @@ FORMAT_VERSIONS: dict[str, int] = {
     # float32 check records the measured kernel accuracy; every number carries a label
     "certificate": 3,
     "onnx": 1,
+    "controller": 1,  # the generated C controller (controller.c, controller.h)
     "simulation": 1,
     "log": 1,
 }

@@ -108,7 +108,8 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
                  keep_rollouts: int | None = None,
                  progress: Callable[[int, int], None] | None = None,
                  reference: Any = None, substeps: int = 1,
-                 float32_bound: float | None = None) -> SimulationResult:
+                 float32_bound: float | None = None,
+                 controller_wrapper: Callable[[Any], Any] | None = None) -> SimulationResult:
     """Simulate one scenario of a case.
 
     Parameters
@@ -127,6 +128,8 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
     progress: ``f(steps done, steps in all)``, called as the closed loop advances.
     reference, substeps, float32_bound: the certified float64 tube for the continuous-time
         check (:func:`pinstt.sim.closed_loop.simulate`; ``lipschitz`` bounds it between checks).
+    controller_wrapper: ``f(controller) -> controller`` run in the loop instead of the case's
+        Python controller (e.g. the compiled one, :class:`pinstt.ccode.build.CompiledLoop`).
 
     Returns the :class:`SimulationResult`; its summary has a ``feasibility`` entry.
     """
@@ -138,7 +141,8 @@ def run_scenario(tube: Any, system_cfg: Mapping[str, Any], controller_cfg: Mappi
         raise ConfigError(f"rollouts: expected a positive integer, got {rollouts!r}")
     plant = make_plant(system_cfg, scenario_cfg)
     controller = plant.make_controller(controller_cfg)
-    result = simulate(tube, plant, controller, float(t_final), dt, rollouts=rollouts,
+    in_loop = controller if controller_wrapper is None else controller_wrapper(controller)
+    result = simulate(tube, plant, in_loop, float(t_final), dt, rollouts=rollouts,
                       robustness_fn=robustness_fn, keep_rollouts=keep_rollouts,
                       a_r_bar=controller_cfg.get("a_r_bar"), progress=progress,
                       reference=reference, substeps=substeps, lipschitz=lipschitz,
