@@ -8,7 +8,8 @@ same formula in double in both, so the inputs differ only through the tube value
 * Stage II: ``|u_a,i - u_b,i| <= taubar_i S |v_r,a,i - v_r,b,i| / gamma_i`` with S the
   supremum of |Psi'| over the reals (mean value theorem);
 * feedforward Stage I: ``|dv_r,i| <= delta + |g_a - g_b| |x_i - c_a,i| + |g_b| delta`` with
-  ``g = (r' - beta) / r`` and ``|g_a - g_b| <= delta / r_a + |r'_b - beta| delta / (r_a r_b)``;
+  ``g = (r' - beta) / r`` and ``|g_a - g_b| <= delta / r_a + |r'_b - beta| delta / (r_a r_b)``
+  (r, r' and their error divided by sqrt(K) where each agent reads r / sqrt(K));
 * the paper's Stage I ``v_r = -vbar F(d / rho)``, ``F(e) = Psi(|e|) e / |e|`` (Lipschitz
   ``L = max(S, sup Psi(e) / e)``): ``|dv_r| <= vbar L (delta / rho_a + |d_b| delta_rho /
   (rho_a rho_b))`` per agent;
@@ -77,13 +78,15 @@ def input_difference_bound(ctl: Any, tube: TubeSample, c_tube: tuple[np.ndarray,
     x = np.asarray(meas.x, dtype=float)
     if isinstance(ctl, TwoStageController):
         k = ctl.groups
+        # joint_inner: each agent reads r / sqrt(K) and dr / sqrt(K), and so their errors
+        shrink = math.sqrt(k) if k > 1 and ctl.agent_radius == "joint_inner" else 1.0
         if ctl.law == "feedforward":
             beta = np.repeat(ctl.beta(gamma), ctl.funnel.dim // k)  # (m,)
-            g_b = (dr_b - beta) / r_b
-            dg = delta / r_a + np.abs(dr_b - beta) * delta / (r_a * r_b)
+            ra, rb, drb, dlr = r_a / shrink, r_b / shrink, dr_b / shrink, delta / shrink
+            g_b = (drb - beta) / rb
+            dg = dlr / ra + np.abs(drb - beta) * dlr / (ra * rb)
             dvr = delta + dg * np.abs(x - c_a) + np.abs(g_b) * delta
         else:
-            shrink = math.sqrt(k) if k > 1 and ctl.agent_radius == "joint_inner" else 1.0
             dvr = _paper_stage1(x, c_a, c_b, r_a / shrink, r_b / shrink, delta,
                                 delta / shrink, ctl.vbar, lip, k)
         return ctl.taubar * (slope * dvr / gamma + SLACK)

@@ -75,17 +75,17 @@ def point_mass_law(ctl: TwoStageController) -> str:
     lines += _funnel_lines(ctl.funnel.p_v, ctl.funnel.q_v, ctl.funnel.mu_v, m)
     lines += [f"    for (a = 0; a < {k}; ++a) {{",
               f"        const int lo = a * {block};"]
+    joint_inner = k > 1 and ctl.agent_radius == "joint_inner"  # each agent reads r / sqrt(K)
     if ctl.law == "feedforward":
+        scale = f" / {c_double(math.sqrt(k))}" if joint_inner else ""
         lines += ["        double ss = 0.0, beta, g;",
                   f"        for (i = lo; i < lo + {block}; ++i) ss = ss + gamma[i] * gamma[i];",
                   f"        beta = {c_double(ctl.kappa)} * sqrt(ss);",
-                  "        g = (dr - beta) / r;",
+                  f"        g = (dr{scale} - beta) / (r{scale});",
                   f"        for (i = lo; i < lo + {block}; ++i) "
                   "v_ref[i] = dc[i] + (x[i] - c[i]) * g;"]
     else:
-        radius = "r"
-        if k > 1 and ctl.agent_radius == "joint_inner":
-            radius = f"(r / {c_double(math.sqrt(k))})"
+        radius = f"(r / {c_double(math.sqrt(k))})" if joint_inner else "r"
         lines += ["        double ss = 0.0, dist, scale;",
                   f"        for (i = lo; i < lo + {block}; ++i) "
                   "ss = ss + (x[i] - c[i]) * (x[i] - c[i]);",
