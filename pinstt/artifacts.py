@@ -2,25 +2,26 @@
 
 Every artifact embeds a ``meta`` dict (kind, format version, pinstt version, sha256 of every
 input, seed, creation time). A stage refuses an input whose kind or format version it does not
-know. Writes go to a temporary file in the destination folder and are renamed into place, so
-an interrupted stage never leaves a half artifact.
+know. Writes go through :mod:`pinstt.outputs`: to a temporary file in the destination folder,
+renamed into place with the stage's other outputs, so an interrupted stage never leaves a half
+artifact or a mix of two runs.
 """
 
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
-import errno
 import hashlib
 import json
 import os
-import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from pinstt import __version__
-from pinstt.errors import ArtifactError, OutputError
+from pinstt.errors import ArtifactError
+# the writing side lives in pinstt.outputs; these names stay here for the writers importing them
+from pinstt.outputs import atomic_path, current_umask, file_mode  # noqa: F401
+from pinstt.outputs import active_outputs
 
 #: Format version of each artifact kind. Bump one when its layout changes; stages refuse others.
 FORMAT_VERSIONS: dict[str, int] = {
@@ -32,7 +33,9 @@ FORMAT_VERSIONS: dict[str, int] = {
     # 3: the tracking part states its start set, the agent radius and radius_positive; the
     # float32 check records the measured kernel accuracy; every number carries a label
     "certificate": 3,
-    "onnx": 1,
+    # onnx 2: every metadata value is re-derived on load and compared, unknown keys refused (a
+    # version-1 model may lack keys that this check requires)
+    "onnx": 2,
     "controller": 1,  # the generated C controller (controller.c, controller.h)
     "simulation": 1,
     "log": 1,
@@ -46,10 +49,13 @@ def sha256_bytes(data: bytes) -> str:
 
 def sha256_file(path: str | os.PathLike[str]) -> str:
     """Hex sha256 of a file's bytes: of those a stage already read, if it read them
-    (:func:`pinstt.inputs.digest`)."""
+    (:func:`pinstt.inputs.digest`); of the written, not yet landed file when ``path`` is an
+    output of the running stage (a log records its artifact's hash)."""
     from pinstt.inputs import digest
 
-    return digest(path, "input")
+    outputs = active_outputs()
+    staged = outputs.staged(Path(path)) if outputs is not None else None
+    return digest(staged or path, "input")
 
 
 def make_meta(kind: str, inputs: Mapping[str, str | os.PathLike[str]], *, seed: int | None = None,
@@ -105,89 +111,6 @@ def input_hash(meta: Mapping[str, Any], name: str) -> str | None:
     """The recorded sha256 of input ``name`` in ``meta`` (None if absent)."""
     entry = meta.get("inputs", {}).get(name)
     return entry["sha256"] if entry else None
-
-
-def current_umask() -> int:
-    """The process's file-creation mask (read without changing it for longer than a call)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def file_mode() -> int:
-    """The mode a plain ``open(path, "w")`` would give a new file: ``0o666`` less the umask.
-
-    ``tempfile.mkstemp`` creates files readable by their owner only (0600); an artifact renamed
-    from such a file must get this mode instead, so it is as readable as any other output.
-    """
-    return 0o666 & ~current_umask()
-
-
-#: errno values that mean "this output cannot be written here", reported without a traceback
-WRITE_ERRNOS = {errno.ENOSPC: "no space left on the device (disk full)",
-                errno.EDQUOT: "disk quota exceeded",
-                errno.EROFS: "the file system is read-only",
-                errno.EACCES: "permission denied",
-                errno.EPERM: "operation not permitted",
-                errno.EFBIG: "file too large for this file system",
-                errno.ENOTDIR: "a part of the path is a file, not a folder",
-                errno.EISDIR: "is a folder"}
-
-
-def output_error(path: str | os.PathLike[str], exc: OSError) -> OutputError:
-    """A plain message for an OSError met while writing the output ``path``."""
-    reason = WRITE_ERRNOS.get(exc.errno or 0, exc.strerror or str(exc))
-    return OutputError(f"{path}: cannot write the output ({reason}); nothing was written")
-
-
-def check_writable(path: str | os.PathLike[str]) -> None:
-    """Refuse, before any work, an output that cannot be created: try a file in the nearest
-    existing folder on its path (creating nothing that stays)."""
-    target = Path(path)
-    if target.is_dir():
-        raise OutputError(f"{target}: is a folder; give the file to write (e.g. "
-                          f"{target / 'out'}{target.suffix})")
-    folder = target.parent
-    while not folder.exists() and folder != folder.parent:  # the folders made later, on writing
-        folder = folder.parent
-    try:
-        if not folder.is_dir():
-            raise OSError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), str(folder))
-        fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".probe", dir=folder)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise output_error(target, exc) from None
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
-
-    On any exception (KeyboardInterrupt included) the temporary file is removed and
-    ``path`` is left untouched; a write that fails for want of space or permission is an
-    :class:`OutputError`. The final file has the mode of a normally created file
-    (``0o666`` less the umask), not mkstemp's 0600.
-    """
-    target = Path(path)
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
-                                        dir=target.parent)
-    except OSError as exc:
-        raise output_error(target, exc) from None
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        yield tmp
-        os.chmod(tmp, file_mode())
-        os.replace(tmp, target)
-    except BaseException as exc:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        if isinstance(exc, OSError) and exc.errno in WRITE_ERRNOS:
-            raise output_error(target, exc) from None
-        raise
 
 
 def write_json(path: str | os.PathLike[str], obj: Any) -> None:

@@ -7,7 +7,8 @@ failed, 5 a simulated run broke a proven guarantee, 6 no plan found (time limit,
 encoding: no proof), 7 no tube found (training ended with a loss term positive: no proof),
 130 interrupted (SIGINT, Ctrl-C), 143 terminated
 (SIGTERM, e.g. a cancelled Snakemake or cluster job). An interrupted or terminated stage
-leaves no artifact and no temporary file: every write is atomic (pinstt.artifacts.atomic_path).
+leaves either its previous outputs or its complete new ones, never a mix and no temporary file:
+a stage's outputs land together (pinstt.outputs.OutputSet), and the message says which.
 """
 
 from __future__ import annotations
@@ -128,6 +129,16 @@ def _install_signal_handlers() -> None:
         pass
 
 
+def _what_was_written() -> str:
+    """What an interrupted stage leaves: nothing new, or its complete new outputs."""
+    from pinstt.outputs import LANDED
+
+    if not LANDED:
+        return "no artifact was written (any earlier outputs are as they were)"
+    return ("its outputs had already been written, complete: "
+            + ", ".join(str(p) for p in LANDED))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `pinstt` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -146,6 +157,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     # results and error messages reach the log in the order they were printed.
     if hasattr(sys.stdout, "reconfigure"):
         sys.stdout.reconfigure(line_buffering=True)
+    from pinstt.outputs import LANDED
+
+    LANDED.clear()
     previous = signal.getsignal(signal.SIGTERM)
     _install_signal_handlers()
     try:
@@ -170,7 +184,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.close()
         return 0
     except OSError as exc:  # a log or summary that could not be written: disk full, read-only
-        from pinstt.artifacts import WRITE_ERRNOS, output_error
+        from pinstt.outputs import WRITE_ERRNOS, output_error
 
         if exc.errno not in WRITE_ERRNOS:
             raise
@@ -178,10 +192,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"pinstt {argv[0]}: {error}", file=sys.stderr)
         return error.exit_code
     except KeyboardInterrupt:
-        print(f"pinstt {argv[0]}: interrupted; no artifact was written", file=sys.stderr)
+        print(f"pinstt {argv[0]}: interrupted; {_what_was_written()}", file=sys.stderr)
         return 130
     except Terminated:
-        print(f"pinstt {argv[0]}: terminated; no artifact was written", file=sys.stderr)
+        print(f"pinstt {argv[0]}: terminated; {_what_was_written()}", file=sys.stderr)
         return 143
     finally:
         try:

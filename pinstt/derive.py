@@ -13,9 +13,9 @@ from typing import Any
 
 import yaml
 
-from pinstt.artifacts import atomic_path
 from pinstt.config import CaseConfig, load_case
 from pinstt.errors import ConfigError
+from pinstt.outputs import OutputSet, atomic_path
 from pinstt.settings_file import parse_yaml, read_yaml
 
 
@@ -49,9 +49,11 @@ def derive_case(base: Path, assignments: list[str], output: Path) -> CaseConfig:
     """Write ``output`` (base settings + assignments) and its spec copied beside it as
     ``<output stem>.stl``; both are validated as a case before anything is written."""
     source = load_case(base)  # the base itself must be valid, and names its spec
+    spec_copy = output.with_suffix(".stl")
+    outputs = OutputSet({"settings": output, "spec copy": spec_copy},
+                        inputs={"base settings": base, "base spec": source.spec_path})
     raw = read_yaml(base)
     data = apply_assignments(raw, assignments)
-    spec_copy = output.with_suffix(".stl")
     data["spec"] = spec_copy.name
     header = (f"# derived from {base} by pinstt derive"
               + "".join(f"\n#   --set {a}" for a in assignments) + "\n")
@@ -60,10 +62,11 @@ def derive_case(base: Path, assignments: list[str], output: Path) -> CaseConfig:
     from pinstt.inputs import TEXT_LIMIT, read_input
 
     spec_text = read_input(source.spec_path, "spec file", limit=TEXT_LIMIT, error=SpecError)
-    with atomic_path(spec_copy) as tmp:
-        tmp.write_bytes(spec_text)
-    with atomic_path(output) as tmp:
-        tmp.write_text(text)
+    with outputs:
+        with atomic_path(spec_copy) as tmp:
+            tmp.write_bytes(spec_text)
+        with atomic_path(output) as tmp:
+            tmp.write_text(text)
     try:
         return load_case(output)
     except ConfigError:  # an assignment made the settings invalid: leave nothing behind

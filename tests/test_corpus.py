@@ -195,12 +195,12 @@ def test_output_under_a_file_is_refused_before_the_work(tmp_path: Path,
 def test_unwritable_output_folder_is_reported_plainly(number: int, reason: str, tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
-    import pinstt.artifacts
+    import pinstt.outputs
 
     def refuse(*args: object, **kwargs: object) -> None:
         raise OSError(number, "refused by the test")
 
-    monkeypatch.setattr(pinstt.artifacts.tempfile, "mkstemp", refuse)
+    monkeypatch.setattr(pinstt.outputs.tempfile, "mkstemp", refuse)
     out = tmp_path / "out"
     code = main(["train", "--case", str(CASE), "--collocation", str(ART / "empty.npz"), "-o",
                  str(out / "tube.npz"), "--quiet"])

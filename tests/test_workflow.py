@@ -147,7 +147,15 @@ def test_nominal_simulation_and_inspect(built: tuple[Path, subprocess.CompletedP
     text = pinstt(workdir, "inspect", "artifacts/quadrotor/verified.onnx", "--inputs",
                   "artifacts/quadrotor", "specs")
     assert text.returncode == 0, text.stderr
-    assert text.stdout.startswith("artifacts/quadrotor/verified.onnx: onnx v1")
+    from pinstt.artifacts import FORMAT_VERSIONS
+
+    assert text.stdout.startswith(f"artifacts/quadrotor/verified.onnx: onnx "
+                                  f"v{FORMAT_VERSIONS['onnx']}")
+    assert "custody: consistent" in text.stdout and "NOT re-derived" in text.stdout
+    checked = pinstt(workdir, "inspect", "artifacts/quadrotor/verified.onnx",
+                     "--case", "specs/quadrotor.yaml")
+    assert checked.returncode == 0, checked.stderr
+    assert "custody: CERTIFIED for specs/quadrotor.yaml" in checked.stdout
     js = pinstt(workdir, "inspect", "--json", "artifacts/quadrotor/verified.onnx", "--inputs",
                 "artifacts/quadrotor", "specs")
     rows = json.loads(js.stdout)

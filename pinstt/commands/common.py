@@ -6,9 +6,10 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from pinstt.artifacts import check_writable, input_hash, sha256_file
+from pinstt.artifacts import input_hash, sha256_file
 from pinstt.config import CaseConfig, load_case
 from pinstt.errors import ArtifactError
+from pinstt.outputs import OutputSet
 from pinstt.preflight import check_case
 from pinstt.stl import ir, parse_file
 
@@ -41,11 +42,17 @@ def load_case_and_spec(path: Path) -> tuple[CaseConfig, ir.Spec]:
     return case, spec
 
 
-def check_outputs(*paths: Path | None) -> None:
-    """Refuse now, before the work, outputs that cannot be written (folder read-only, full)."""
-    for path in paths:
-        if path is not None:
-            check_writable(path)
+def stage_outputs(outputs: dict[str, Path | None], inputs: dict[str, Path | None],
+                  need: dict[str, int] | None = None) -> OutputSet:
+    """This run's outputs, refused now, before the work, when one cannot be written (folder
+    read-only or full, a device or folder at the path) or names one of ``inputs`` or another
+    output; written inside ``with`` they land together."""
+    return OutputSet(outputs, inputs=inputs, need=need)
+
+
+def case_files(case: CaseConfig) -> dict[str, Path]:
+    """The case's own files, as inputs an output must never replace."""
+    return {"case settings": case.path, "spec": case.spec_path}
 
 
 def case_inputs(case: CaseConfig) -> dict[str, Path]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pinstt.commands.common import add_case_argument, check_outputs
+from pinstt.commands.common import add_case_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,7 +24,6 @@ def run(args: argparse.Namespace) -> int:
     """Write the derived settings and the spec copy, both validated as a case."""
     from pinstt.derive import derive_case
 
-    check_outputs(args.output, args.output.with_suffix(".stl"))
     case = derive_case(args.case, args.assignments, args.output)
     print(f"{args.output}: case '{case.name}' from {args.case} "
           f"({len(args.assignments)} setting(s) overridden; spec {case.spec_path})")

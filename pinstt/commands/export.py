@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from pinstt.artifacts import make_meta, sha256_file
-from pinstt.commands.common import case_inputs, check_outputs, load_case_and_spec
+from pinstt.commands.common import case_files, case_inputs, load_case_and_spec, stage_outputs
 from pinstt.errors import ArtifactError, CertificateError
 from pinstt.tube.certificate import differences, load_certificate
-from pinstt.tube.custody import (WEIGHTS_KEY, check_certificate_inputs, embed_weights,
+from pinstt.tube.custody import (WEIGHTS_KEY, check_certificate_inputs, derived_metadata,
                                  float32_cells, rederive)
 from pinstt.tube.export import export_onnx
 from pinstt.tube.store import load_tube
@@ -39,18 +39,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log", type=Path, help="MCAP log of this run (default: beside the output)")
 
 
-def tracking_metadata(cert: dict) -> str:
-    """The certificate's tracking verdict in one plain line for the ONNX metadata."""
-    from pinstt.control.tracking import start_set_line
+def onnx_bytes(net: object) -> int:
+    """A floor on the model's size: float32 graph weights plus their float64 JSON copy (at
+    least 17 characters a number)."""
+    from pinstt.tube.params import net_params, state_arrays
 
-    tr = cert.get("tracking") or {}
-    if tr.get("proven"):
-        return (f"proven ({tr.get('law')} law, dt {tr.get('dt')} s, wbar {tr.get('w_bar')}, "
-                f"mass ratio {tr.get('mass_ratio')}, |dv_r/dt| <= {tr.get('a_r_bar_proven')}); "
-                f"{start_set_line(tr.get('start_set'))}")
-    short = "; ".join(f"{f['name']} short by {-float(f['margin']):.4g}"
-                      for f in tr.get("failed", []) if isinstance(f.get("margin"), (int, float)))
-    return f"NOT proven ({tr.get('reason') or short or 'no tracking part'})"
+    count = sum(int(a.size) for a in state_arrays(net_params(net)).values())
+    return (4 + 17) * count + 4 * 1024
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,9 +54,13 @@ def run(args: argparse.Namespace) -> int:
     if args.log is None:
         args.log = (args.output.with_suffix(".mcap") if args.output is not None
                     else args.controller / "export.mcap")
-    check_outputs(args.output, args.log,
-                  *(() if args.controller is None else
-                    (args.controller / "controller.c", args.controller / "controller.h")))
+    log_path = args.log
+    written = {"model": args.output, "log": log_path}
+    if args.controller is not None:
+        written.update({"controller source": args.controller / "controller.c",
+                        "controller header": args.controller / "controller.h"})
+    given = {"tube": args.tube, "certificate": args.certificate, "case settings": args.case}
+    stage_outputs(written, given)  # refused before any work
     cert = load_certificate(args.certificate)
     if cert.get("passed") is not True:
         checks = cert.get("checks") if isinstance(cert.get("checks"), list) else []
@@ -74,6 +73,8 @@ def run(args: argparse.Namespace) -> int:
         raise ArtifactError(f"{args.certificate}: certifies a different tube than {args.tube} "
                             "(sha256 mismatch); rerun 'pinstt verify' on this tube")
     case, spec = load_case_and_spec(args.case)
+    outputs = stage_outputs(written, {**given, **case_files(case)},
+                            need={"model": onnx_bytes(net)})
     inputs = case_inputs(case)
     check_certificate_inputs(cert, args.certificate, tube_meta, args.tube, inputs)
 
@@ -92,53 +93,42 @@ def run(args: argparse.Namespace) -> int:
     meta = make_meta("onnx", {"tube": args.tube, "certificate": args.certificate, **inputs},
                      seed=tube_meta.get("seed"))
     metadata = {
+        **derived_metadata(net, spec, case, good),
         "pinstt_meta": json.dumps(meta),
-        "certified": "true",
-        "spec_sha256": sha256_file(case.spec_path),
-        "case_sha256": sha256_file(case.path),
         "case_path": str(case.path),
         "certificate_sha256": sha256_file(args.certificate),
         "tube_sha256": tube_hash,
-        "weights_sha256": good["weights_sha256"],
-        WEIGHTS_KEY: embed_weights(net),
-        "L_c": repr(good["L_c"]), "L_r": repr(good["L_r"]),
-        "horizon": repr(good["horizon"]),
-        "tolerance": repr(good["tolerance"]),
-        "signal_names": ",".join(spec.layout.names()),
-        "tracking": tracking_metadata(good),
         "format_version": str(meta["format_version"]),
         "pinstt_version": meta["pinstt_version"],
     }
-    for part in ("tube", "tracking"):  # the certificate's verdict per part, when it has parts
-        if isinstance(good.get(part), dict) and "passed" in good[part]:
-            metadata[f"{part}_passed"] = json.dumps(good[part]["passed"])
     horizon, spacing, tol = float(good["horizon"]), float(good["grid_spacing"]), float(good["tolerance"])
     cells = float32_cells(horizon, spacing)
     probe = np.linspace(0.0, horizon, 4 * int(round(horizon / spacing)) + 1)  # a test of the bound
     from pinstt.commands.common import write_stage_log
 
-    record: dict = {"tolerance": tol, "bound_cells": cells, "probe_points": int(probe.size),
-                    "metadata": {k: v for k, v in metadata.items() if k != WEIGHTS_KEY}}
-    if args.controller is not None:  # first: its compile check needs no ONNX file
-        c_check = _export_controller(args, net, case, spec, good, metadata, probe, tol, cells)
-        record["controller"] = {"folder": str(args.controller), "float32_error_bound":
-                                c_check.bound, "observed_max_difference": c_check.observed,
-                                "input_difference_over_bound": c_check.worst_input_ratio}
-        print(f"{args.controller}: C controller written (controller.c, controller.h); its "
-              f"float32 tube proven <= {c_check.bound:.3g} (observed {c_check.observed:.2e}); "
-              f"input within {c_check.worst_input_ratio:.2g} of its bound to the Python "
-              "controller at random states")
-    if args.output is not None:
-        check = export_onnx(net, args.output, metadata, probe, tolerance=tol, cells=cells)
-        record.update({"float32_error_bound": check.bound, "bound_where": check.bound_where,
-                       "observed_max_difference": check.observed})
-        print(f"{args.output}: exported; certificate re-derived ({len(good['checks'])} checks "
-              f"match); float32 error proven <= {check.bound:.3g} over {cells} cells (observed "
-              f"{check.observed:.2e}; tolerance {tol:g})")
-    made = {"onnx": args.output} if args.output is not None else {}
-    if args.controller is not None:
-        made["controller"] = args.controller / "controller.c"
-    write_stage_log(args.log, make_meta("log", made, stage="export"), "/export/check", [record])
+    with outputs:  # the model, the controller and the log land together
+        record: dict = {"tolerance": tol, "bound_cells": cells, "probe_points": int(probe.size),
+                        "metadata": {k: v for k, v in metadata.items() if k != WEIGHTS_KEY}}
+        if args.controller is not None:  # first: its compile check needs no ONNX file
+            c_check = _export_controller(args, net, case, spec, good, metadata, probe, tol, cells)
+            record["controller"] = {"folder": str(args.controller), "float32_error_bound":
+                                    c_check.bound, "observed_max_difference": c_check.observed,
+                                    "input_difference_over_bound": c_check.worst_input_ratio}
+            print(f"{args.controller}: C controller written (controller.c, controller.h); its "
+                  f"float32 tube proven <= {c_check.bound:.3g} (observed {c_check.observed:.2e}); "
+                  f"input within {c_check.worst_input_ratio:.2g} of its bound to the Python "
+                  "controller at random states")
+        if args.output is not None:
+            check = export_onnx(net, args.output, metadata, probe, tolerance=tol, cells=cells)
+            record.update({"float32_error_bound": check.bound, "bound_where": check.bound_where,
+                           "observed_max_difference": check.observed})
+            print(f"{args.output}: exported; certificate re-derived ({len(good['checks'])} checks "
+                  f"match); float32 error proven <= {check.bound:.3g} over {cells} cells (observed "
+                  f"{check.observed:.2e}; tolerance {tol:g})")
+        made = {"onnx": args.output} if args.output is not None else {}
+        if args.controller is not None:
+            made["controller"] = args.controller / "controller.c"
+        write_stage_log(args.log, make_meta("log", made, stage="export"), "/export/check", [record])
     return 0
 
 

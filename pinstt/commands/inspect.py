@@ -21,6 +21,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "followed (e.g. --inputs artifacts/quadrotor specs); paths an "
                              "artifact records are never opened otherwise")
     parser.add_argument("--json", action="store_true", help="print the chain as JSON")
+    parser.add_argument("--case", type=Path, metavar="YAML",
+                        help="for a verified.onnx: the case settings to re-derive its "
+                             "certification for (without it only what needs no case is checked)")
 
 
 def check_known_format(meta: Any, path: Path) -> dict[str, Any]:
@@ -179,7 +182,8 @@ def verdicts(rows: list[dict[str, Any]]) -> list[str]:
                 props = _onnx_props(read_input(path, "artifact"))
                 verdict, _, start = props.get("tracking", "not stated (older export)").partition(
                     "; start set")
-                out.append(f"{path}: tracking {verdict[:300]}")
+                out.append(f"{path}: tracking {verdict[:300]} (as recorded in the model; the "
+                           "custody line says whether it was re-derived)")
                 if start:
                     out.append(f"{path}: start set{start[:400]}")
             elif row["meta"].get("kind") == "certificate":
@@ -190,7 +194,9 @@ def verdicts(rows: list[dict[str, Any]]) -> list[str]:
                 why = (reason[:200] or _failed_text(tr.get("failed")))
                 out.append(f"{path}: tube {'CERTIFIED' if cert.get('passed') is True else 'NOT certified'}"
                            f"; tracking {'PROVEN' if tr.get('proven') is True else 'NOT proven'}"
-                           f"{' (' + why + ')' if tr.get('proven') is not True and why else ''}")
+                           f"{' (' + why + ')' if tr.get('proven') is not True and why else ''}"
+                           " (as recorded in the file, not re-derived; 'pinstt export' "
+                           "re-derives it)")
                 if tr.get("proven") is True and isinstance(tr.get("start_set"), dict):
                     from pinstt.control.tracking import start_set_line
 
@@ -254,12 +260,48 @@ def _onnx_lines(path: Path) -> list[str]:
         return []
 
 
+def custody_verdict(path: Path, case: Path | None) -> tuple[str, Exception | None]:
+    """The custody verdict of a verified.onnx, in one line, and the refusal if it failed:
+    re-derived for ``case`` (:func:`check_onnx`), else only what needs no case."""
+    from pinstt.errors import PinsttError
+    from pinstt.inputs import read_input
+    from pinstt.tube.custody import check_onnx, check_onnx_alone
+
+    try:
+        data = read_input(path, "artifact")
+        metadata = _onnx_props(data)
+    except ArtifactError as exc:
+        return f"{path}: custody: REFUSED: {exc}", exc
+    except Exception as exc:  # noqa: BLE001 - protobuf fails in its own ways
+        error = ArtifactError(f"{path}: not a readable ONNX model ({type(exc).__name__})")
+        return f"{path}: custody: REFUSED: {error}", error
+    try:
+        if case is None:
+            check_onnx_alone(path, data, metadata)
+            return (f"{path}: custody: consistent (its graph is the export of the weights it "
+                    "carries), NOT re-derived: the certificate and the tracking verdict above "
+                    "are as recorded; pass --case specs/<case>.yaml to re-derive them", None)
+        custody = check_onnx(path, data, metadata, case)
+    except PinsttError as exc:
+        return f"{path}: custody: REFUSED (tampered, or not certified for this case): {exc}", exc
+    return (f"{path}: custody: CERTIFIED for {custody.case_path} (re-derived: tube certified, "
+            f"tracking {'PROVEN' if custody.tracking_proven else 'NOT proven'}, float32 error "
+            f"<= {custody.float32_bound:.3g}; every metadata value matches)", None)
+
+
 def run(args: argparse.Namespace) -> int:
     """Print a summary (one line per artifact of the chain, the certificate's checks, the ONNX
-    signature), or the full record as JSON with ``--json``; exit 2 on an unreadable file."""
+    signature), or the full record as JSON with ``--json``, and for a verified.onnx its custody
+    verdict; exit 2 on an unreadable file, 4 (or 2) for a model that fails custody."""
     rows = chain(args.artifact, named=list(args.inputs))
+    verdict, failure = (custody_verdict(args.artifact, args.case)
+                        if args.artifact.suffix == ".onnx" else (None, None))
     if args.json:
+        if verdict is not None:
+            rows[0]["custody"] = {"verdict": verdict, "passed": failure is None}
         print(json.dumps(rows, indent=2, default=str))
+        if failure is not None:
+            raise failure
         return 0
     listed: set[tuple[str, str]] = set()
     for row in rows:
@@ -297,4 +339,8 @@ def run(args: argparse.Namespace) -> int:
     for line in verdicts(rows):
         print(_LONG_FLOAT.sub(lambda m: f"{float(m.group()):.4g}", line))
     print("(pinstt inspect --json prints the full record)")
+    if verdict is not None:
+        print(verdict)
+    if failure is not None:
+        raise failure
     return 0

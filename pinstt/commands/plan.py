@@ -7,8 +7,9 @@ from pathlib import Path
 from typing import Any
 
 from pinstt.artifacts import make_meta
-from pinstt.commands.common import (add_case_argument, add_output_argument, case_inputs,
-                                    conventional_output, load_case_and_spec)
+from pinstt.commands.common import (add_case_argument, add_output_argument, case_files,
+                                    case_inputs, conventional_output, load_case_and_spec,
+                                    stage_outputs)
 from pinstt.errors import ConfigError, InfeasibleError, PinsttError, PlanNotFoundError
 
 
@@ -69,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
     overrides = {"time_limit": args.time_limit, "segments": args.segments,
                  "robustness_floor": args.floor}
     log_path = args.log or args.output.with_suffix(".mcap")
+    outputs = stage_outputs({"plan": args.output, "log": log_path}, case_files(case))
     inputs = case_inputs(case)
     from pinstt.plan.search import planned_tries
     from pinstt.progress import Progress
@@ -83,15 +85,19 @@ def run(args: argparse.Namespace) -> int:
     except PinsttError as exc:
         attempts = getattr(exc, "attempts", None) or []
         outcome = "infeasible" if isinstance(exc, InfeasibleError) else "no plan"
-        write_plan_log(log_path, make_meta("log", inputs, stage="plan", outcome=outcome),
-                       attempts, outcome=str(exc))
         # a proof of infeasibility (exit 3) stops the workflow also where the plan is optional:
         # training could only prove it again
-        if not (args.optional and isinstance(exc, (PlanNotFoundError, ConfigError))):
-            raise
-        from pinstt.plan.store import write_no_plan
+        optional = args.optional and isinstance(exc, (PlanNotFoundError, ConfigError))
+        with outputs:
+            write_plan_log(log_path, make_meta("log", inputs, stage="plan", outcome=outcome),
+                           attempts, outcome=str(exc))
+            if optional:
+                from pinstt.plan.store import write_no_plan
 
-        write_no_plan(args.output, str(exc), make_meta("plan", inputs, seed=None, found=False))
+                write_no_plan(args.output, str(exc),
+                              make_meta("plan", inputs, seed=None, found=False))
+        if not optional:
+            raise
         print(f"{args.output}: no plan ({exc}); training starts without a warm start")
         return 0
     meta = make_meta("plan", inputs, seed=None, segments=result.segments,
@@ -102,11 +108,12 @@ def run(args: argparse.Namespace) -> int:
                      peak_acceleration=result.peak_acceleration.tolist(),
                      encoding=result.encoding, timing=TIMING[result.encoding],
                      attempts=_attempts(result.attempts))
-    write_plan(args.output, result, meta)
     what = "segments" if result.encoding == "rest" else "smooth pieces"
-    write_plan_log(log_path, make_meta("log", {"plan": args.output}, stage="plan",
-                                       outcome="planned"), result.attempts, result,
-                   outcome=f"{result.segments} {what}, robustness {result.robustness:+.4g}")
+    with outputs:
+        write_plan(args.output, result, meta)
+        write_plan_log(log_path, make_meta("log", {"plan": args.output}, stage="plan",
+                                           outcome="planned"), result.attempts, result,
+                       outcome=f"{result.segments} {what}, robustness {result.robustness:+.4g}")
     print(f"{args.output}: {result.segments} {what} in {result.seconds:.2f} s; robustness of "
           f"the sampled plan {result.robustness:+.4f} (floor {result.floor:.4g}, dt {result.dt:g} s);"
           f" peak |v| {result.peak_velocity.max():.3g} m/s (limit {result.vmax.max():.3g}), "

@@ -16,8 +16,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pinstt.artifacts import check_meta
     from pinstt.errors import ArtifactError, OutputError
+    from pinstt.outputs import OutputSet
     from pinstt.sim.mcap_log import read_metadata
-    from pinstt.sim.plot import plot_run
+    from pinstt.sim.plot import FIGURES, plot_run
 
     if args.output_dir is not None and args.output_dir.exists() and not args.output_dir.is_dir():
         raise OutputError(f"{args.output_dir}: is a file; -o names the folder the PNGs go in")
@@ -34,6 +35,9 @@ def run(args: argparse.Namespace) -> int:
         if out.exists() and not out.is_dir():
             raise OutputError(f"{out}: is a file, not the folder for {mcap}'s figures; move it "
                               "or pass -o FOLDER")
-        for png in plot_run(mcap, out):
+        figures = {name: out / f"{mcap.stem}_{name}.png" for name in FIGURES}
+        with OutputSet(figures, inputs={"log": mcap}):  # none lands when one fails
+            pngs = plot_run(mcap, out)
+        for png in pngs:
             print(png)
     return 0

@@ -6,9 +6,9 @@ import argparse
 from pathlib import Path
 
 from pinstt.artifacts import make_meta
-from pinstt.commands.common import (add_case_argument, add_output_argument, case_inputs,
-                                    check_outputs, conventional_output, load_case_and_spec,
-                                    write_stage_log)
+from pinstt.commands.common import (add_case_argument, add_output_argument, case_files,
+                                    case_inputs, conventional_output, load_case_and_spec,
+                                    stage_outputs, write_stage_log)
 from pinstt.tube.collocation import make_collocation, write_collocation
 
 
@@ -21,17 +21,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     args.output = conventional_output(args, "artifacts/<case>/collocation.npz")
     case, spec = load_case_and_spec(args.case)
-    check_outputs(args.output, args.log)
+    log_path = args.log or args.output.with_suffix(".mcap")
+    outputs = stage_outputs({"collocation": args.output, "log": log_path}, case_files(case))
     coll = make_collocation(spec, case.tube, str(case.path))
     meta = make_meta("collocation", case_inputs(case), seed=None, grid_spacing=coll.spacing,
                      eps=coll.eps, time_points=int(coll.t.size), ball_samples=int(coll.lam.size))
-    write_collocation(args.output, coll, meta)
-    write_stage_log(args.log or args.output.with_suffix(".mcap"),
-                    make_meta("log", {"collocation": args.output}, stage="sample"),
-                    "/sample/collocation",
-                    [{"time_points": int(coll.t.size), "grid_spacing": coll.spacing, "eps": coll.eps,
-                      "eps_time": coll.eps_time, "ball_samples": int(coll.lam.size),
-                      "t": coll.t.tolist()}])
+    with outputs:
+        write_collocation(args.output, coll, meta)
+        write_stage_log(log_path, make_meta("log", {"collocation": args.output}, stage="sample"),
+                        "/sample/collocation",
+                        [{"time_points": int(coll.t.size), "grid_spacing": coll.spacing,
+                          "eps": coll.eps, "eps_time": coll.eps_time,
+                          "ball_samples": int(coll.lam.size), "t": coll.t.tolist()}])
     print(f"{args.output}: {coll.t.size} time points (spacing {coll.spacing:g} s), "
           f"{coll.lam.size} ball samples, covering radius eps = {coll.eps:.4g}")
     return 0

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pinstt.commands.common import (add_case_argument, check_outputs, conventional_output,
-                                    load_case_and_spec)
+from pinstt.commands.common import (add_case_argument, case_files, conventional_output,
+                                    load_case_and_spec, stage_outputs)
 from pinstt.errors import ConfigError, GuaranteeViolation
 from pinstt.preflight import MAX_ROLLOUTS, MAX_SIM_STEPS
 from pinstt.stl.semantics import robustness
@@ -59,6 +59,13 @@ def system_settings(case, spec) -> dict:  # noqa: ANN001 - CaseConfig, Spec
     return system
 
 
+def log_bytes(horizon: float, dt: float, rollouts: int, dim: int) -> int:
+    """A floor on the simulation log's size: per step, a few compressed numbers per component
+    of each logged rollout (write_simulation_log logs at most 10)."""
+    steps = int(round(horizon / dt)) + 1
+    return steps * (64 + 16 * min(rollouts, 10) * dim)
+
+
 def run(args: argparse.Namespace) -> int:
     from pinstt.sim.closed_loop import write_simulation_log
     from pinstt.sim.scenario import run_scenario
@@ -70,7 +77,6 @@ def run(args: argparse.Namespace) -> int:
     if args.scenario not in case.scenarios:
         raise ConfigError(f"{case.path}: no scenario '{args.scenario}' (known: "
                           f"{', '.join(case.scenarios)}); add it under 'scenarios:'")
-    check_outputs(args.output, args.output.with_suffix(".json"))
     if args.rollouts is not None and not 1 <= args.rollouts <= MAX_ROLLOUTS:
         raise ConfigError(f"--rollouts {args.rollouts}: expected 1 to {MAX_ROLLOUTS} rollouts")
     if args.dt is not None and not spec.horizon / MAX_SIM_STEPS <= args.dt <= spec.horizon:
@@ -83,6 +89,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--substeps {substeps}: expected 1 to 1000 checks per step")
     dt = float(case.simulation["dt"] if args.dt is None else args.dt)
     rollouts = int(case.simulation["rollouts"] if args.rollouts is None else args.rollouts)
+    outputs = stage_outputs({"log": args.output, "summary": args.output.with_suffix(".json")},
+                            {**case_files(case), "tube": args.tube},
+                            need={"log": log_bytes(spec.horizon, dt, rollouts, spec.layout.dim)})
     tube = TubeModel(args.tube, case=args.case, uncertified=args.uncertified)
     label = "certified" if tube.certified else "UNCERTIFIED"
     if not tube.certified:
@@ -132,13 +141,14 @@ def run(args: argparse.Namespace) -> int:
     result.summary["guarantee"] = verdict
     if isinstance(result.summary, dict):
         result.summary["certification"] = label
-    mcap_path, summary_path = write_simulation_log(
-        result, args.output, roles=region_roles(spec),
-        inputs={"spec": case.spec_path, "case": case.path, "tube": args.tube},
-        seed=case.scenarios[args.scenario].get("seed"),
-        extra_meta={"scenario": args.scenario, "case": case.name, "certification": label,
-                    "components": list(spec.layout.components),
-                    "agent_names": list(spec.layout.agents)})
+    with outputs:
+        mcap_path, summary_path = write_simulation_log(
+            result, args.output, roles=region_roles(spec),
+            inputs={"spec": case.spec_path, "case": case.path, "tube": args.tube},
+            seed=case.scenarios[args.scenario].get("seed"),
+            extra_meta={"scenario": args.scenario, "case": case.name, "certification": label,
+                        "components": list(spec.layout.components),
+                        "agent_names": list(spec.layout.agents)})
     summary = json.loads(Path(summary_path).read_text())["summary"]
     print(format_summary(mcap_path, args.scenario, summary)
           + ("" if tube.certified else "\n  UNCERTIFIED tube: no guarantee holds for this run"))

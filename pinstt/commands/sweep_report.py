@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pinstt.commands.common import check_outputs
+from pinstt.commands.common import stage_outputs
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,15 +18,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Collect every variant's row (a failed or missing variant is a row too) and report them."""
-    from pinstt.artifacts import atomic_path
+    from pinstt.outputs import atomic_path
     from pinstt.sweep import SWEEP_ROOT, load_sweep, to_text, to_tsv, variant_row
 
-    check_outputs(args.output)
+    outputs = stage_outputs({"table": args.output}, {"sweep file": args.sweep})
     sweep = load_sweep(args.sweep)
     root = args.root or SWEEP_ROOT
     rows = [variant_row(sweep, v, root) for v in sweep.variants]
     if args.output is not None:
-        with atomic_path(args.output) as tmp:
+        with outputs, atomic_path(args.output) as tmp:
             tmp.write_text(to_tsv(rows))
     print(to_text(rows) + (f"\ntable: {args.output}" if args.output else ""))
     return 0

@@ -9,9 +9,9 @@ from pathlib import Path
 from typing import Any
 
 from pinstt.artifacts import make_meta
-from pinstt.commands.common import (add_case_argument, add_output_argument, case_inputs,
-                                    check_outputs, check_upstream, conventional_output,
-                                    load_case_and_spec)
+from pinstt.commands.common import (add_case_argument, add_output_argument, case_files,
+                                    case_inputs, check_upstream, conventional_output,
+                                    load_case_and_spec, stage_outputs)
 from pinstt.config import CaseConfig
 from pinstt.errors import ArtifactError, InfeasibleError, NoTubeFoundError
 from pinstt.progress import plural
@@ -66,10 +66,22 @@ def check_grid(coll: Collocation, spec: Spec, case: CaseConfig, path: Path) -> N
                             f"{spacing:g} s up to {spec.horizon:g} s); rerun 'pinstt sample'")
 
 
+def tube_bytes(case: CaseConfig, spec: Spec) -> int:
+    """A floor on the size of this case's tube.npz: its float64 weights and a little JSON."""
+    width, depth = int(case.tube["width"]), int(case.tube["depth"])
+    weights = width + width * width * max(depth - 1, 0) + width * depth + (width + 1) * (
+        spec.layout.dim + 1)
+    return 8 * weights + 4 * 1024
+
+
 def run(args: argparse.Namespace) -> int:
     args.output = conventional_output(args, "artifacts/<case>/tube.npz")
     case, spec = load_case_and_spec(args.case)
-    check_outputs(args.output, args.log)
+    log_path = args.log or args.output.with_suffix(".train.mcap")
+    outputs = stage_outputs({"tube": args.output, "log": log_path},
+                            {**case_files(case), "collocation": args.collocation,
+                             "plan": args.plan},
+                            need={"tube": tube_bytes(case, spec)})
     if args.seed is not None:
         case.training["seed"] = args.seed
     coll, coll_meta = read_collocation(args.collocation)
@@ -90,7 +102,6 @@ def run(args: argparse.Namespace) -> int:
             args.plan = None
     else:
         plan_failed = False
-    log_path = args.log or args.output.with_suffix(".train.mcap")
     seed = int(case.training["seed"])
     if not args.quiet:  # what the settings left out, as training will use it
         from pinstt.commands.design import derived_values
@@ -107,16 +118,18 @@ def run(args: argparse.Namespace) -> int:
             outcome = "infeasible" if isinstance(exc, InfeasibleError) else "no tube found"
             meta = make_meta("log", {**inputs, "collocation": args.collocation}, seed=seed,
                              stage="train", outcome=outcome)
-            write_training_log(log_path, report, meta)
+            with outputs:
+                write_training_log(log_path, report, meta)
         raise
     meta = make_meta("tube", {**inputs, "collocation": args.collocation}, seed=seed,
                      epochs=report.epochs, train_seconds=round(report.seconds, 3),
                      robustness_lower_bound=report.robustness, eta_hat=report.eta_hat,
                      robustness_mode=case.tube["robustness"], terms=report.terms,
                      self_check=report.certification)
-    save_tube(args.output, net, meta)
-    write_training_log(log_path, report, make_meta("log", {"tube": args.output}, seed=seed,
-                                                    stage="train", outcome="trained"))
+    with outputs:
+        save_tube(args.output, net, meta)
+        write_training_log(log_path, report, make_meta("log", {"tube": args.output}, seed=seed,
+                                                        stage="train", outcome="trained"))
     print(f"{args.output}: trained in {plural(report.epochs, 'epoch')} ({report.seconds:.2f} s); "
           f"worst-case robustness lower bound {report.robustness:+.4f}; "
           f"{self_check_line(report.certification)}", file=sys.stdout)

@@ -7,9 +7,9 @@ import sys
 from pathlib import Path
 
 from pinstt.artifacts import make_meta, sha256_file, write_json
-from pinstt.commands.common import (add_case_argument, add_output_argument, case_inputs,
-                                    check_outputs, check_upstream, conventional_output,
-                                    load_case_and_spec)
+from pinstt.commands.common import (add_case_argument, add_output_argument, case_files,
+                                    case_inputs, check_upstream, conventional_output,
+                                    load_case_and_spec, stage_outputs)
 from pinstt.commands.tables import check_table
 from pinstt.errors import CertificateError
 from pinstt.progress import Progress
@@ -77,7 +77,9 @@ def write_verification_log(path: Path, v: Verification, meta: dict) -> None:
 def run(args: argparse.Namespace) -> int:
     args.output = conventional_output(args, "artifacts/<case>/certificate.json")
     case, spec = load_case_and_spec(args.case)
-    check_outputs(args.output, args.log)
+    log_path = args.log or args.output.with_suffix(".mcap")
+    outputs = stage_outputs({"certificate": args.output, "log": log_path},
+                            {**case_files(case), "tube": args.tube})
     net, tube_meta = load_tube(args.tube)
     inputs = case_inputs(case)
     check_upstream(tube_meta, args.tube, inputs)
@@ -86,9 +88,10 @@ def run(args: argparse.Namespace) -> int:
         result = verify_tube(net, spec, case)
     meta = make_meta("certificate", {**inputs, "tube": args.tube}, seed=tube_meta.get("seed"))
     certificate = build_certificate(result, spec, case, meta, sha256_file(args.tube), net)
-    write_json(args.output, certificate)
-    write_verification_log(args.log or args.output.with_suffix(".mcap"), result,
-                           make_meta("log", {"certificate": args.output}, stage="verify"))
+    with outputs:
+        write_json(args.output, certificate)
+        write_verification_log(log_path, result,
+                               make_meta("log", {"certificate": args.output}, stage="verify"))
     print(summary(result))
     if not result.passed:
         failed = ", ".join(f"{c.name} (margin {c.margin:+.4g})" for c in result.failed())

@@ -8,7 +8,8 @@ line strips for trajectories).
 Atomic and robust: the log is written to a temporary file beside the target. A normal close
 renames it onto the target; an exception or KeyboardInterrupt inside the ``with`` block still
 finishes the MCAP (a valid, indexed file) and keeps it as ``<stem>.interrupted.mcap``, never at
-the target path.
+the target path. Written as one output of a stage (:class:`pinstt.outputs.OutputSet`), the log
+lands with the stage's other outputs, and an interrupted one is removed with them.
 
 Example::
 
@@ -18,11 +19,11 @@ Example::
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import math
 import os
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
@@ -33,7 +34,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from pinstt import __version__
-from pinstt.artifacts import file_mode
+from pinstt.outputs import WRITE_ERRNOS, land, output_error, stage_temp, unstage, write_step
 
 #: Name of the MCAP metadata record holding the caller's metadata dict (as JSON).
 METADATA_NAME = "pinstt"
@@ -267,12 +268,12 @@ class McapLog:
         """Create the temporary file beside the target and write the header and metadata."""
         if self._writer is not None:
             raise RuntimeError(f"{self.path}: log already open")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp",
-                                   dir=self.path.parent)
-        self._tmp = Path(tmp)
-        os.chmod(tmp, file_mode())  # mkstemp gives 0600; make it a normally readable file
-        self._stream = os.fdopen(fd, "wb")
+        self._tmp, self._staged = stage_temp(self.path)
+        try:
+            self._stream = open(self._tmp, "wb")  # noqa: SIM115 - closed by close()
+        except BaseException:
+            unstage(self._tmp, self.path, self._staged)
+            raise
         self._writer = Writer(self._stream, chunk_size=self.chunk_size,
                               compression=CompressionType.ZSTD)
         self._writer.start(profile="", library=f"pinstt {__version__}")
@@ -292,16 +293,33 @@ class McapLog:
         """Finish the file (always a valid MCAP) and move it into place; return where it went."""
         if self._writer is None or self._stream is None:
             raise RuntimeError(f"{self.path}: log is not open")
+        if interrupted and self._staged:  # the stage's outputs are all dropped with it
+            with contextlib.suppress(OSError):  # a full disk fails the last flush too
+                self._stream.close()
+            self._writer = self._stream = None
+            unstage(self._tmp, self.path, self._staged)
+            return self.path
         try:
             self._writer.finish()
-        except BaseException:  # cannot even finish: leave no temporary file behind
-            self._tmp.unlink(missing_ok=True)
+            self._stream.close()
+        except BaseException as exc:  # cannot even finish: leave no temporary file behind
+            with contextlib.suppress(OSError):
+                self._stream.close()
+            unstage(self._tmp, self.path, self._staged)
+            if isinstance(exc, OSError) and exc.errno in WRITE_ERRNOS:
+                raise output_error(self.path, exc) from None
             raise
         finally:
-            self._stream.close()
             self._writer = self._stream = None
+        try:
+            write_step("written", self.path)
+        except BaseException:
+            unstage(self._tmp, self.path, self._staged)
+            raise
+        if self._staged:  # part of a stage's outputs: they land together, at its commit
+            return self.path
         final = interrupted_path(self.path) if interrupted else self.path
-        os.replace(self._tmp, final)
+        land(self._tmp, final)
         return final
 
     def _open_writer(self) -> Writer:
@@ -336,8 +354,13 @@ class McapLog:
         """Log ``message`` (a JSON-able dict; numpy allowed) on ``topic`` at time t (s)."""
         channel_id = self._channel(topic, schema, message, schema_name)
         ns = _time_ns(float(t_seconds))
-        self._open_writer().add_message(channel_id, log_time=ns, data=encode_json(message),
-                                 publish_time=ns, sequence=self._sequence)
+        try:
+            self._open_writer().add_message(channel_id, log_time=ns, data=encode_json(message),
+                                            publish_time=ns, sequence=self._sequence)
+        except OSError as exc:  # a full disk as a chunk is flushed: name this log
+            if exc.errno in WRITE_ERRNOS:
+                raise output_error(self.path, exc) from None
+            raise
         self._sequence += 1
 
     def write_scene_update(self, topic: str, t_seconds: float,

@@ -709,6 +709,10 @@ def _arm_signals(run: RunLog, path: Path) -> Path:
     return _save(fig, path)
 
 
+#: the figures :func:`plot_run` can make, by the end of their file names
+FIGURES = ("spacetime", "topdown", "signals")
+
+
 def plot_run(mcap_path: str | os.PathLike[str], out_dir: str | os.PathLike[str]) -> list[Path]:
     """Write the run's figures as PNG into ``out_dir``; return their paths.
 
@@ -717,7 +721,6 @@ def plot_run(mcap_path: str | os.PathLike[str], out_dir: str | os.PathLike[str])
     """
     run = RunLog(mcap_path)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     stem = Path(mcap_path).stem
     paths = []
     if run.block <= 3:

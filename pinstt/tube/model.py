@@ -39,12 +39,18 @@ class TubeModel:
 
     Attributes
     ----------
-    metadata : the model's ``metadata_props`` as a dict of strings.
+    metadata : the model's ``metadata_props`` as a dict of strings. When ``certified``, every
+        value that follows from the tube and the case (``horizon``, ``tolerance``, ``L_c``,
+        ``L_r``, ``signal_names``, ``tracking``, ``float32_error_bound``, the hashes ...) was
+        re-derived and found equal, and is the re-derived one; the provenance keys
+        (``pinstt_meta``, ``case_path``, ``tube_sha256``, ``certificate_sha256``, versions) are
+        as recorded at export: consistent with each other, not proven. Uncertified: nothing is
+        checked.
     meta : the parsed provenance record if the model carries one (checked to be an ``onnx``
-        artifact of a known format version), else None.
+        artifact of a known format version), else None; recorded, not proven.
     dim, t_final, signal_names : from the metadata keys ``dim``, ``t_final`` and
-        ``signal_names`` (comma-separated); ``dim`` falls back to the output shape, the others
-        to None.
+        ``signal_names`` (comma-separated; re-derived when ``certified``); ``dim`` falls back
+        to the output shape, the others to None.
     """
 
     def __init__(self, path: str | os.PathLike[str], *, threads: int = 1,
@@ -116,6 +122,8 @@ class TubeModel:
             self.certified, self.float32_bound = True, custody.float32_bound
             self.tracking_proven = custody.tracking_proven
             self.certified_net, self.tracking = custody.net, custody.tracking
+            # every value read below is the re-derived one (check_onnx compared them all)
+            self.metadata.update(custody.derived or {})
 
         shape = outputs["c"].shape
         static_dim = shape[1] if len(shape) == 2 and isinstance(shape[1], int) else None

@@ -26,8 +26,9 @@ MAX_DEPTH = 32
 MAX_WIDTH = 4096
 
 
-def check_network(net: TubeNet | NetParams, spec: ir.Spec, where: str = "tube") -> NetParams:
-    """Refuse ``net`` unless it is a finite MLP tube of ``spec``'s dimension and horizon."""
+def check_network(net: TubeNet | NetParams, spec: ir.Spec | None, where: str = "tube") -> NetParams:
+    """Refuse ``net`` unless it is a finite MLP tube of ``spec``'s dimension and horizon (of
+    its own, consistent across layers, without a spec)."""
     activation = getattr(net, "activation", None)
     if activation is not None and activation not in ACTIVATIONS:
         raise ArtifactError(f"{where}: unknown activation {activation!r}; expected one of "
@@ -36,14 +37,15 @@ def check_network(net: TubeNet | NetParams, spec: ir.Spec, where: str = "tube") 
         p = net_params(net)
     except TypeError:
         raise ArtifactError(f"{where}: not a tube network ({type(net).__name__})") from None
-    n = spec.layout.dim
-    if p.dim != n:
+    n = spec.layout.dim if spec is not None else p.dim
+    if p.dim != n and spec is not None:
         raise ArtifactError(f"{where}: the tube has a {p.dim}-dimensional centre but the spec's "
                             f"signal has {n} components ({', '.join(spec.layout.names())}); "
                             "train a tube for this spec")
     if not (math.isfinite(p.t_final) and p.t_final > 0):
         raise ArtifactError(f"{where}: horizon t_final={p.t_final} must be positive and finite")
-    if not math.isclose(p.t_final, spec.horizon, rel_tol=1e-12, abs_tol=0.0):
+    if spec is not None and not math.isclose(p.t_final, spec.horizon, rel_tol=1e-12,
+                                             abs_tol=0.0):
         raise ArtifactError(f"{where}: the tube was built for horizon {p.t_final:g} s, the spec "
                             f"has horizon {spec.horizon:g} s; train a tube for this spec")
     depth = len(p.hidden)

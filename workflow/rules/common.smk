@@ -8,6 +8,7 @@ from pathlib import Path
 
 from pinstt.artifacts import FORMAT_VERSIONS
 from pinstt.plan import uses as plan_uses
+from pinstt.workflow_args import train_arguments
 
 
 def settings_path(case):
@@ -85,8 +86,9 @@ def plan_by_default(case):
 
 
 def plan_optional(wildcards):
-    """``--optional`` for pinstt plan when the plan is only the default warm start."""
-    return "--optional" if plan_by_default(wildcards.case) else ""
+    """``--optional`` for pinstt plan when the plan is only the default warm start (a list:
+    the rules quote each argument, ``{params.optional:q}``)."""
+    return ["--optional"] if plan_by_default(wildcards.case) else []
 
 
 def plan_input(wildcards):
@@ -95,8 +97,9 @@ def plan_input(wildcards):
 
 
 def plan_argument(wildcards, input):
-    """``--plan <plan.npz>`` for pinstt train when the case uses the plan."""
-    return f"--plan {input.plan}" if "plan" in input.keys() else ""
+    """``--plan <plan.npz>`` for pinstt train when the case uses the plan (a list, quoted
+    per argument)."""
+    return ["--plan", str(input.plan)] if "plan" in input.keys() else []
 
 
 def scenarios(case):

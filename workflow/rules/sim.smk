@@ -20,8 +20,8 @@ rule simulate:
         mem_mb=2000,
         runtime=30,
     shell:
-        "pinstt simulate --case {input.settings} --tube {input.tube} --scenario {wildcards.scenario} "
-        "-o {output.mcap} 2>&1 | tee {log}"
+        "pinstt simulate --case {input.settings:q} --tube {input.tube:q} --scenario {wildcards.scenario:q} "
+        "-o {output.mcap:q} 2>&1 | tee {log:q}"
 
 
 rule plot:
@@ -38,4 +38,4 @@ rule plot:
         mem_mb=1000,
         runtime=5,
     shell:
-        "pinstt plot {input} -o {output} 2>&1 | tee {log}"
+        "pinstt plot {input:q} -o {output:q} 2>&1 | tee {log:q}"

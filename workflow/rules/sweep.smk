@@ -4,7 +4,6 @@
 # (pinstt derive, pinstt sweep-report); the logic is in pinstt/sweep.py.
 
 import functools
-import shlex
 
 from pinstt.sweep import SWEEP_ROOT, load_sweep, overrides
 
@@ -26,12 +25,12 @@ def sweep_base_settings(wildcards):
 
 
 def sweep_assignments(wildcards):
-    """The variant's `pinstt derive --set` arguments, shell-quoted (a param: a changed sweep
-    reruns only the variants whose settings it changes)."""
+    """The variant's `pinstt derive --set` arguments, as a list the rule quotes one by one
+    (a param: a changed sweep reruns only the variants whose settings it changes)."""
     variant = sweep_variant(wildcards.variant)
     scenarios = case_settings(variant.base).get("scenarios") or {"nominal": {}}
     sets = overrides(sweep_config(), variant, scenarios)
-    return " ".join(f"--set {shlex.quote(s)}" for s in sets)
+    return [arg for s in sets for arg in ("--set", s)]
 
 
 def sweep_targets(wildcards=None):
@@ -62,7 +61,7 @@ rule sweep_case:
         variant="[A-Za-z0-9_.-]+",
     localrule: True  # a second of work: on a cluster, run it where snakemake runs
     shell:
-        "pinstt derive --case {input.settings} {params.sets} -o {output.settings} 2>&1 | tee {log}"
+        "pinstt derive --case {input.settings:q} {params.sets:q} -o {output.settings:q} 2>&1 | tee {log:q}"
 
 
 rule sweep_report:
@@ -77,7 +76,7 @@ rule sweep_report:
         mem_mb=500,
         runtime=5,
     shell:
-        "pinstt sweep-report --sweep {input.sweep} -o {output.table}"
+        "pinstt sweep-report --sweep {input.sweep:q} -o {output.table:q}"
 
 
 rule sweep:

@@ -22,8 +22,8 @@ rule sample:
         mem_mb=500,
         runtime=5,
     shell:
-        "pinstt sample --case {input.settings} -o {output.collocation} --log {log.mcap} "
-        "2>&1 | tee {log.text}"
+        "pinstt sample --case {input.settings:q} -o {output.collocation:q} --log {log.mcap:q} "
+        "2>&1 | tee {log.text:q}"
 
 
 rule plan:
@@ -45,8 +45,8 @@ rule plan:
         mem_mb=1000,
         runtime=10,
     shell:
-        "pinstt plan --case {input.settings} -o {output.plan} --log {log.mcap} "
-        "{params.optional} 2>&1 | tee {log.text}"
+        "pinstt plan --case {input.settings:q} -o {output.plan:q} --log {log.mcap:q} "
+        "{params.optional:q} 2>&1 | tee {log.text:q}"
 
 
 rule train:
@@ -59,7 +59,7 @@ rule train:
         tube="artifacts/{case}/tube.npz",
     params:
         format=FORMAT_VERSIONS["tube"],
-        extra=config.get("train_args", ""),
+        extra=train_arguments(config.get("train_args", "")),  # allow-listed flags
         plan=plan_argument,
     log:
         # the MCAP training log is a log, not an output: Snakemake keeps it when training
@@ -73,8 +73,8 @@ rule train:
         mem_mb=2000,
         runtime=60,
     shell:
-        "pinstt train --case {input.settings} --collocation {input.collocation} "
-        "-o {output.tube} --log {log.mcap} {params.plan} {params.extra} 2>&1 | tee {log.text}"
+        "pinstt train --case {input.settings:q} --collocation {input.collocation:q} "
+        "-o {output.tube:q} --log {log.mcap:q} {params.plan:q} {params.extra:q} 2>&1 | tee {log.text:q}"
 
 
 rule verify:
@@ -97,8 +97,8 @@ rule verify:
         mem_mb=2000,
         runtime=30,
     shell:
-        "pinstt verify --case {input.settings} --tube {input.tube} -o {output.certificate} "
-        "--log {log.mcap} 2>&1 | tee {log.text}"
+        "pinstt verify --case {input.settings:q} --tube {input.tube:q} -o {output.certificate:q} "
+        "--log {log.mcap:q} 2>&1 | tee {log.text:q}"
 
 
 rule export:
@@ -121,8 +121,9 @@ rule export:
         mem_mb=1000,
         runtime=5,
     shell:
-        "pinstt export --case {input.settings} --tube {input.tube} --certificate {input.certificate} -o {output.onnx} "
-        "--log {log.mcap} 2>&1 | tee {log.text}"
+        "pinstt export --case {input.settings:q} --tube {input.tube:q} --certificate {input.certificate:q} -o {output.onnx:q} "
+        "--log {log.mcap:q} 2>&1 | tee {log.text:q}"
+
 
 
 rule controller:
@@ -149,5 +150,5 @@ rule controller:
         mem_mb=1000,
         runtime=5,
     shell:
-        "pinstt export --case {input.settings} --tube {input.tube} --certificate {input.certificate} "
-        "--controller {params.folder} --log {log.mcap} 2>&1 | tee {log.text}"
+        "pinstt export --case {input.settings:q} --tube {input.tube:q} --certificate {input.certificate:q} "
+        "--controller {params.folder:q} --log {log.mcap:q} 2>&1 | tee {log.text:q}"

@@ -5,7 +5,10 @@ properties:
   cases:
     type: array
     items: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
-  train_args: {type: string}
+  train_args:
+    # only flags that leave the workflow's paths alone (pinstt/workflow_args.py checks each)
+    type: string
+    pattern: "^[A-Za-z0-9 =_-]*$"
   sweep: {type: string}
 required: [cases]
 additionalProperties: false
