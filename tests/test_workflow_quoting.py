@@ -11,7 +11,7 @@ from pinstt.errors import ConfigError
 from pinstt.workflow_args import train_arguments
 
 ROOT = Path(__file__).resolve().parents[1]
-RULES = sorted((ROOT / "workflow" / "rules").glob("*.smk")) + [ROOT / "Snakefile"]
+RULES = sorted((ROOT / "workflow" / "rules").glob("*.smk")) + [ROOT / "workflow" / "Snakefile"]
 
 
 def shell_strings(path: Path) -> list[str]:
