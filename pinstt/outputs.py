@@ -448,15 +448,13 @@ def active_outputs() -> OutputSet | None:
 
 
 def stage_temp(target: str | os.PathLike[str]) -> tuple[Path, bool]:
-    """Where to write ``target`` now: the running stage's temporary file for it (True), or a
-    new temporary file beside it to rename later with :func:`land` (False)."""
+    """Where to write ``target`` now: the running stage's temporary file for it (True), or, for
+    a file that is not one of its outputs (a scratch file, e.g. the C controller's compile
+    check), a new temporary file beside it to rename later with :func:`land` (False)."""
     target = Path(target)
     outputs = _ACTIVE.get()
-    if outputs is not None:
-        declared = outputs.declares(target)
-        if declared is None:
-            raise RuntimeError(f"{target}: written by a stage that did not declare it as an "
-                               "output (pinstt.outputs.OutputSet)")
+    declared = outputs.declares(target) if outputs is not None else None
+    if outputs is not None and declared is not None:
         return outputs.stage(declared), True
     try:
         target.parent.mkdir(parents=True, exist_ok=True)

@@ -150,11 +150,12 @@ def test_a_failed_rename_restores_the_previous_files(tmp_path: Path,
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "b.json"]
 
 
-def test_an_undeclared_write_is_a_bug(tmp_path: Path) -> None:
-    with pytest.raises(RuntimeError, match="did not declare"):
-        with OutputSet({"a": tmp_path / "a.json"}), atomic_path(tmp_path / "b.json"):
-            pass
-    assert list(tmp_path.iterdir()) == []
+def test_a_scratch_file_is_written_at_once(tmp_path: Path) -> None:
+    """A file that is not one of the run's outputs (a build folder's) lands when written."""
+    scratch = tmp_path / "build" / "b.json"
+    with OutputSet({"a": tmp_path / "a.json"}):
+        write_json(scratch, {"x": 1})
+        assert scratch.is_file() and not (tmp_path / "a.json").exists()
 
 
 def test_plot_leaves_no_folder_when_it_fails(tmp_path: Path,
