@@ -17,6 +17,8 @@ nav:
   - The tracking proof: tracking-proof.md
   - Custody of the tube: custody.md
   - Reading inputs safely: inputs.md
+  - Failures and interrupts: troubleshooting.md
+  - The controller on a robot: controller-on-robot.md
   - Running on a cluster: cluster.md
   - The Franka arm: franka.md
   - Baselines: comparison.md
