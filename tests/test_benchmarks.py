@@ -25,6 +25,8 @@ SMOKE: dict[str, list[str]] = {
     "figures": ["--cases", "quadrotor", "--artifacts", "{art}", "--out", "{tmp}/figures"],
     "hostile_inputs": [],
     "new_tasks": ["--tasks", "1", "--keep", "{tmp}/tasks"],
+    "scaling": ["--horizons", "20", "--agents", "1", "--keep", "{tmp}/scaling"],
+    "kernel_measurement": ["--range", "1"],
     "onnx_latency": ["--calls", "10", "--batch-calls", "2"],
     "paper_cases": ["--cases", "quadrotor", "--processes-only", "--artifacts", "{art}"],
     "plan_speed": ["--time-limit", "5", "quadrotor"],
