@@ -92,13 +92,19 @@ def check_meta(meta: Any, kind: str, path: str | os.PathLike[str]) -> dict[str, 
         raise ArtifactError(
             f"{path}: {kind} format version {meta['format_version']} is not supported "
             f"(this pinstt {__version__} reads version {expected}); rebuild it with this pinstt")
+    recorded_inputs(meta, path)
+    return meta
+
+
+def recorded_inputs(meta: dict[str, Any], path: Any) -> dict[str, dict[str, str]]:
+    """``meta.inputs`` (input name -> its recorded path and sha256); ArtifactError when malformed."""
     inputs = meta.get("inputs", {})
     if not isinstance(inputs, dict) or not all(
             isinstance(v, dict) and isinstance(v.get("path"), str)
             and isinstance(v.get("sha256"), str) for v in inputs.values()):
         raise ArtifactError(f"{path}: malformed provenance (meta.inputs must map each input to "
                             "its path and sha256); rebuild it with pinstt")
-    return meta
+    return inputs
 
 
 def _shown(value: Any) -> str:

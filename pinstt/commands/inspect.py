@@ -98,13 +98,9 @@ def _onnx_props(data: bytes) -> dict[str, str]:
 
 def _recorded(meta: dict[str, Any], path: Path) -> list[tuple[str, str, str]]:
     """(name, path, sha256) of every input ``meta`` records; a malformed record is refused."""
-    inputs = meta.get("inputs", {})
-    if not isinstance(inputs, dict) or not all(
-            isinstance(v, dict) and isinstance(v.get("path"), str)
-            and isinstance(v.get("sha256"), str) for v in inputs.values()):
-        raise ArtifactError(f"{path}: malformed provenance (meta.inputs must map each input to "
-                            "its path and sha256); rebuild it with pinstt")
-    return [(str(name), v["path"], v["sha256"]) for name, v in inputs.items()]
+    from pinstt.artifacts import recorded_inputs
+
+    return [(str(name), v["path"], v["sha256"]) for name, v in recorded_inputs(meta, path).items()]
 
 
 def allowed(src: Path, named: list[Path]) -> bool:
