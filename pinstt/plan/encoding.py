@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinstt.plan import nnf
+from pinstt.plan.boolean import FormulaEncoder
 from pinstt.plan.geometry import Atoms, Polytope, norm_directions
 from pinstt.plan.milp import Model
 
@@ -66,7 +67,7 @@ class Problem:
         return float(np.max(self.vmax / self.amax))
 
 
-class Encoding:
+class Encoding(FormulaEncoder):
     """The MILP of ``problem`` with ``segments`` moving segments; :meth:`knots` reads a solution."""
 
     def __init__(self, problem: Problem, segments: int) -> None:
@@ -130,41 +131,6 @@ class Encoding:
                 self.m.row(terms, hi=0.0)
 
     # ---------------------------------------------------------------- formula
-    def holds(self, node: nnf.Node, s: int) -> int:
-        """The binary z(node, s)."""
-        key = (node, s)
-        if key not in self.memo:
-            self.memo[key] = self._encode(node, s)
-        return self.memo[key]
-
-    def _encode(self, node: nnf.Node, s: int) -> int:
-        m = self.m
-        if isinstance(node, nnf.Const):
-            z = m.binary()
-            m.fix(z, 1.0 if node.value else 0.0)
-            return z
-        if isinstance(node, nnf.Atom):
-            return self._atom(node, s)
-        z = m.binary()
-        if isinstance(node, nnf.AndN):
-            for c in node.args:
-                m.row({z: 1.0, self.holds(c, s): -1.0}, hi=0.0)
-        elif isinstance(node, nnf.OrN):
-            terms = {z: 1.0}
-            for c in node.args:
-                cz = self.holds(c, s)
-                terms[cz] = terms.get(cz, 0.0) - 1.0
-            m.row(terms, hi=0.0)
-        elif isinstance(node, nnf.EventuallyN):
-            self._eventually(z, node, s)
-        elif isinstance(node, nnf.AlwaysN):
-            self._always(z, node, s)
-        elif isinstance(node, nnf.UntilN):
-            self._until(z, node, s)
-        else:
-            raise TypeError(f"not a planner node: {node!r}")
-        return z
-
     def _time_row(self, terms: dict[int, float], const: float, z: int) -> None:
         """``sum terms + const <= 0`` whenever binary ``z`` is 1 (big-M from the time bounds)."""
         worst = const + sum(c * (self._t_bounds[v][1] if c > 0 else self._t_bounds[v][0])

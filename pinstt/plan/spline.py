@@ -37,6 +37,7 @@ import math
 import numpy as np
 
 from pinstt.plan import nnf
+from pinstt.plan.boolean import FormulaEncoder
 from pinstt.plan.encoding import Problem
 from pinstt.plan.geometry import Polytope, norm_directions
 from pinstt.plan.milp import Model
@@ -45,7 +46,7 @@ from pinstt.plan.milp import Model
 Element = tuple[str, int]
 
 
-class SplineEncoding:
+class SplineEncoding(FormulaEncoder):
     """The MILP of ``problem`` over ``pieces`` spline pieces; :meth:`path` reads a solution."""
 
     def __init__(self, problem: Problem, pieces: int) -> None:
@@ -117,49 +118,6 @@ class SplineEncoding:
         return [("piece", j) for j in range(first, last + 1)]
 
     # ---------------------------------------------------------------- formula
-    def holds(self, node: nnf.Node, e: Element) -> int:
-        """The indicator z(node, e)."""
-        key = (node, e)
-        if key not in self.memo:
-            self.memo[key] = self._encode(node, e)
-        return self.memo[key]
-
-    def _encode(self, node: nnf.Node, e: Element) -> int:
-        m = self.m
-        if isinstance(node, nnf.Const):
-            z = m.binary()
-            m.fix(z, 1.0 if node.value else 0.0)
-            return z
-        if isinstance(node, nnf.Atom):
-            return self._atom(node, e)
-        z = self._indicator()
-        if isinstance(node, nnf.AndN):
-            for c in node.args:
-                m.row({z: 1.0, self.holds(c, e): -1.0}, hi=0.0)
-        elif isinstance(node, nnf.OrN):
-            self._any(z, [self.holds(c, e) for c in node.args])
-        elif isinstance(node, nnf.EventuallyN):
-            self._eventually(z, node, e)
-        elif isinstance(node, nnf.AlwaysN):
-            self._always(z, node, e)
-        elif isinstance(node, nnf.UntilN):
-            self._until(z, node, e)
-        else:
-            raise TypeError(f"not a planner node: {node!r}")
-        return z
-
-    def _indicator(self) -> int:
-        """A new 0/1 indicator (continuous ones would do, since only children that hold can
-        carry one above zero, but HiGHS branches better on these)."""
-        return self.m.binary()
-
-    def _any(self, z: int, options: list[int]) -> None:
-        """``z <= sum options`` (z = 0 when there is none)."""
-        terms = {z: 1.0}
-        for o in options:
-            terms[o] = terms.get(o, 0.0) - 1.0
-        self.m.row(terms, hi=0.0)
-
     def _eventually(self, z: int, node: nnf.EventuallyN, e: Element) -> None:
         lo, hi = self.span(e)
         delta = self.p.delta
