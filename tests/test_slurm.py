@@ -40,11 +40,10 @@ def test_quadrotor_pipeline_through_slurm() -> None:
     assert "[run_slurm] 1 jobs via SLURM" in proc.stderr, proc.stderr[-3000:]
 
 
-def test_failed_stage_fails_the_grouped_job_with_its_own_message() -> None:
-    # train refuses an unknown option: the group's sbatch job fails, and so does the run, with
-    # train's own message (the profile's show-failed-logs prints the stage's log)
+def test_a_refused_train_args_stops_the_run_before_any_job() -> None:
+    # train_args is allow-listed (pinstt.workflow_args): an unknown option is refused while the
+    # workflow is read, with the config key named, and nothing reaches the cluster
     proc = run_script(PINSTT_SLURM_SNAKEMAKE_ARGS="--config train_args=--no-such-option")
-    assert proc.returncode == 1, proc.stdout[-3000:] + proc.stderr[-5000:]
-    assert "[run_slurm] failed: Error in rule train:" in proc.stderr, proc.stderr[-5000:]
-    assert ("[run_slurm] failed: pinstt train: error: unrecognized arguments: --no-such-option"
-            in proc.stderr), proc.stderr[-5000:]
+    assert proc.returncode != 0, proc.stdout[-3000:] + proc.stderr[-5000:]
+    assert "train_args: '--no-such-option' is not allowed" in proc.stderr, proc.stderr[-5000:]
+    assert "[run_slurm] 1 jobs via SLURM" not in proc.stderr, proc.stderr[-3000:]
