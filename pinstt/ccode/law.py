@@ -23,6 +23,22 @@ from pinstt.errors import ConfigError
 PSI_KINDS = ("tanh_cubic", "tanh", "saturated_linear")
 
 
+#: the C signature of ``pinstt_law`` (the law alone, from tube values), for the definition and
+#: the header (which adds the ``;``): point-mass cases, then the arm
+POINT_MASS_LAW_SIGNATURE = (
+    "int pinstt_law(double t, const double c[PINSTT_M], double r, const double dc[PINSTT_M], "
+    "double dr,",
+    "               const double x[PINSTT_M], const double v[PINSTT_M], double u[PINSTT_P],",
+    "               double v_ref[PINSTT_M], double e_v[PINSTT_P], double gamma[PINSTT_P])")
+ARM_LAW_SIGNATURE = (
+    "int pinstt_law(double t, const double c[PINSTT_M], double r, const double dc[PINSTT_M], "
+    "double dr,",
+    "               const double x[PINSTT_M], const double q[PINSTT_P], const double dq[PINSTT_P],",
+    "               const double jac[PINSTT_M * PINSTT_P], double tau[PINSTT_P], "
+    "double v_ref[PINSTT_M],",
+    "               double qdot_ref[PINSTT_P], double e_v[PINSTT_P], double gamma[PINSTT_P])")
+
+
 def psi_source(psi: Psi) -> str:
     """``static inline double pinstt_psi(double e)``: the case's Psi as Python computes it."""
     k = c_double(psi.gain)
@@ -62,12 +78,7 @@ def point_mass_law(ctl: TwoStageController) -> str:
     lines = [psi_source(ctl.psi),
              f"/* the two-stage law: Stage I {ctl.law}, {k} agent(s) of {block} axes */",
              f"static const double pinstt_taubar[{m}] = {c_array(ctl.taubar, 'double')};",
-             "int pinstt_law(double t, const double c[PINSTT_M], double r, "
-             "const double dc[PINSTT_M], double dr,",
-             "               const double x[PINSTT_M], const double v[PINSTT_M], "
-             "double u[PINSTT_P],",
-             "               double v_ref[PINSTT_M], double e_v[PINSTT_P], "
-             "double gamma[PINSTT_P])",
+             *POINT_MASS_LAW_SIGNATURE,
              "{",
              "    int i, a;",
              "    (void)dc; (void)dr;  /* the paper's Stage I reads neither */" if ctl.law == "paper"
@@ -115,14 +126,7 @@ def arm_law(ctl: Any) -> str:
              f"static const double pinstt_taubar[{n}] = {c_array(ctl.taubar, 'double')};",
              f"static const double pinstt_cap[{n}] = {c_array(ctl.qdot_r_cap, 'double')};",
              f"static const double pinstt_q_rest[{n}] = {c_array(ctl.q_rest, 'double')};",
-             "int pinstt_law(double t, const double c[PINSTT_M], double r, "
-             "const double dc[PINSTT_M], double dr,",
-             "               const double x[PINSTT_M], const double q[PINSTT_P], "
-             "const double dq[PINSTT_P],",
-             "               const double jac[PINSTT_M * PINSTT_P], double tau[PINSTT_P], "
-             "double v_ref[PINSTT_M],",
-             "               double qdot_ref[PINSTT_P], double e_v[PINSTT_P], "
-             "double gamma[PINSTT_P])",
+             *ARM_LAW_SIGNATURE,
              "{",
              "    int i, j;",
              "    double ss = 0.0, dist, scale, peak = 0.0;",

@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from pinstt.artifacts import atomic_path
-from pinstt.ccode.law import arm_law, point_mass_law
+from pinstt.ccode.law import (ARM_LAW_SIGNATURE, POINT_MASS_LAW_SIGNATURE, arm_law,
+                              point_mass_law)
 from pinstt.ccode.literals import c_double
 from pinstt.ccode.mathlib import C_SOURCE as MATH_SOURCE
 from pinstt.ccode.tube import tube_source
@@ -103,14 +104,7 @@ def _header(net: NetParams, controller: Any, provenance: dict[str, Any]) -> str:
             "int pinstt_control_many(double t, int n, const double *x, const double *q,",
             "                        const double *dq, const double *jac, double *tau);",
             "/* The law alone, from tube values you computed (e.g. with onnxruntime). */",
-            "int pinstt_law(double t, const double c[PINSTT_M], double r, "
-            "const double dc[PINSTT_M], double dr,",
-            "               const double x[PINSTT_M], const double q[PINSTT_P], "
-            "const double dq[PINSTT_P],",
-            "               const double jac[PINSTT_M * PINSTT_P], double tau[PINSTT_P], "
-            "double v_ref[PINSTT_M],",
-            "               double qdot_ref[PINSTT_P], double e_v[PINSTT_P], "
-            "double gamma[PINSTT_P]);",
+            *ARM_LAW_SIGNATURE[:-1], ARM_LAW_SIGNATURE[-1] + ";",
         ]
     else:
         lines += [
@@ -127,12 +121,7 @@ def _header(net: NetParams, controller: Any, provenance: dict[str, Any]) -> str:
             "/* n robots at one t (the tube once): x, v, u are n x PINSTT_M, row-major. */",
             "int pinstt_control_many(double t, int n, const double *x, const double *v, double *u);",
             "/* The law alone, from tube values you computed (e.g. with onnxruntime). */",
-            "int pinstt_law(double t, const double c[PINSTT_M], double r, "
-            "const double dc[PINSTT_M], double dr,",
-            "               const double x[PINSTT_M], const double v[PINSTT_M], "
-            "double u[PINSTT_P],",
-            "               double v_ref[PINSTT_M], double e_v[PINSTT_P], "
-            "double gamma[PINSTT_P]);",
+            *POINT_MASS_LAW_SIGNATURE[:-1], POINT_MASS_LAW_SIGNATURE[-1] + ";",
         ]
     lines += ["", "#ifdef __cplusplus", "}", "#endif", "", "#endif /* PINSTT_CONTROLLER_H */", ""]
     return "\n".join(lines)
