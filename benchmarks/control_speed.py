@@ -214,7 +214,7 @@ def per_call_ns(step: Callable[[int], object], steps: int, repeats: int) -> np.n
 
 def case_tube(name: str, artifacts: Path) -> tuple[Any, str]:
     """(NetParams, label): the case's trained tube, else a random network of its architecture."""
-    from pinstt.tube.params import net_params
+    from pinstt.certify.params import net_params
     from pinstt.tube.store import load_tube
 
     path = artifacts / name / "tube.npz"
@@ -224,7 +224,7 @@ def case_tube(name: str, artifacts: Path) -> tuple[Any, str]:
                                                       ).is_file() else "trained tube"
     import torch
 
-    from pinstt.commands.common import load_case_and_spec
+    from pinstt.pipeline.preflight import load_case_and_spec
     from pinstt.tube.train import build_network
 
     case, spec = load_case_and_spec(ROOT / "specs" / f"{name}.yaml")
@@ -239,9 +239,9 @@ def record(name: str, net: Any, steps: int) -> dict[str, Any]:
     """A closed loop of ``steps`` steps (the case's plant and Python controller, float64 tube):
     the states, and for the arm the joints and Jacobians."""
     from pinstt.ccode.export import case_controller
-    from pinstt.commands.common import load_case_and_spec
+    from pinstt.certify.bounds import evaluate
+    from pinstt.pipeline.preflight import load_case_and_spec
     from pinstt.sim.closed_loop import simulate
-    from pinstt.tube.bounds import evaluate
 
     case, spec = load_case_and_spec(ROOT / "specs" / f"{name}.yaml")
     plant, ctl = case_controller(case, spec)
@@ -270,10 +270,10 @@ def record(name: str, net: Any, steps: int) -> dict[str, Any]:
 def python_rows(rec: dict[str, Any], net: Any, tmp: Path, repeats: int,
                 rollouts: int) -> dict[str, str]:
     """Per-step Python times: onnxruntime + law, the law alone, and batched per rollout."""
-    from pinstt.systems.base import Measurement, TubeSample
-    from pinstt.tube.export import export_onnx
-    from pinstt.tube.float32 import float32_error_bound
-    from pinstt.tube.model import TubeModel
+    from pinstt.certify.export import export_onnx
+    from pinstt.certify.float32 import float32_error_bound
+    from pinstt.deploy.model import TubeModel
+    from pinstt.control.loop import Measurement, TubeSample
 
     bound = float32_error_bound(net, 256).worst
     onnx = tmp / "tube.onnx"

@@ -31,7 +31,7 @@ CASE = ROOT / "specs" / "quadrotor.yaml"
 def run(argv: list[str]) -> tuple[int, float, float]:
     """(exit code, wall seconds, peak RSS in MiB) of ``pinstt argv`` in a fresh process."""
     start = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "pinstt.cli", *argv],
+    proc = subprocess.Popen([sys.executable, "-m", "pinstt.commands.cli", *argv],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - start

@@ -1,4 +1,4 @@
-"""Time of the exhaustive kernel measurement (pinstt.tube.kernels) per kernel, cache off.
+"""Time of the exhaustive kernel measurement (pinstt.certify.kernels) per kernel, cache off.
 
     python benchmarks/kernel_measurement.py [--range 40]
 
@@ -12,7 +12,7 @@ import argparse
 import os
 import time
 
-from pinstt.tube import kernels
+from pinstt.certify import kernels
 
 
 def main() -> None:

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pinstt.tube.export import export_onnx
-from pinstt.tube.float32 import float32_error_bound
-from pinstt.tube.model import TubeModel
+from pinstt.certify.export import export_onnx
+from pinstt.certify.float32 import float32_error_bound
+from pinstt.deploy.model import TubeModel
 from pinstt.tube.network import TubeNet
 
 

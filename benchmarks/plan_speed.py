@@ -15,8 +15,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pinstt.commands.common import load_case_and_spec  # noqa: E402
 from pinstt.errors import PinsttError  # noqa: E402
+from pinstt.pipeline.preflight import load_case_and_spec  # noqa: E402
 from pinstt.plan.search import plan  # noqa: E402
 
 CASES = ["stlcg-1", "stlcg-2", "stlfrag-1", "stlfrag-2", "quadrotor", "omnibot", "formation",

@@ -159,7 +159,7 @@ def onnx_hashes(path: Path) -> tuple[str, str | None]:
     try:
         import onnx
 
-        from pinstt.tube.custody import graph_bytes
+        from pinstt.certify.custody import graph_bytes
     except ImportError:
         return whole, None
     return whole, hashlib.sha256(graph_bytes(onnx.load(str(path)))).hexdigest()

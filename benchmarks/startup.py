@@ -2,7 +2,7 @@
 
 Each stage runs as its own process (as Snakemake runs it) on the quadrotor case, on a fresh
 copy of the specs; "import" is the time to import the stage's command module in a fresh
-interpreter, "wall" the whole ``python -m pinstt.cli <stage> ...`` process. Medians of
+interpreter, "wall" the whole ``python -m pinstt.commands.cli <stage> ...`` process. Medians of
 ``--repeat`` runs. ``--before REV`` also measures the pinstt of a git revision (extracted with
 ``git archive``), e.g. the commit before the start-up work::
 
@@ -52,7 +52,7 @@ def import_seconds(tree: Path, stage: str) -> float:
 
 def tube_name(tree: Path) -> str:
     """tube.pt for a pinstt whose tube format is 1 (torch), else tube.npz."""
-    code = "from pinstt.artifacts import FORMAT_VERSIONS as F; print(F['tube'])"
+    code = "from pinstt.files.artifacts import FORMAT_VERSIONS as F; print(F['tube'])"
     env = {**os.environ, "PYTHONPATH": str(tree)}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          check=True)
@@ -62,7 +62,7 @@ def tube_name(tree: Path) -> str:
 def stage_argv(stage: str, case: str, tube: str) -> list[str]:
     """The command line of one stage, writing into a/."""
     spec = f"specs/{case}.yaml"
-    base = [sys.executable, "-m", "pinstt.cli", stage]
+    base = [sys.executable, "-m", "pinstt.commands.cli", stage]
     return base + {
         "sample": ["--case", spec, "-o", "a/collocation.npz"],
         "train": ["--case", spec, "--collocation", "a/collocation.npz", "-o", f"a/{tube}",

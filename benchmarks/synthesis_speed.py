@@ -17,12 +17,12 @@ from pathlib import Path
 
 import torch
 
-from pinstt.config import load_case
+from pinstt.case.config import load_case
+from pinstt.certify.collocation import make_collocation
+from pinstt.certify.verify import verify_tube
 from pinstt.errors import InfeasibleError, NoTubeFoundError
 from pinstt.stl import parse_file
-from pinstt.tube.collocation import make_collocation
 from pinstt.tube.train import train
-from pinstt.tube.verify import verify_tube
 
 SPECS = Path(__file__).resolve().parents[1] / "specs"
 # the paper's offline time (s) and the target (a quarter of it)

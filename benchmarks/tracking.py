@@ -22,14 +22,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pinstt.commands.common import load_case_and_spec  # noqa: E402
-from pinstt.commands.simulate import system_settings  # noqa: E402
-from pinstt.config import CaseConfig, _merge  # noqa: E402
-from pinstt.control.tracking import mass_ratio_range  # noqa: E402
+from pinstt.case.config import CaseConfig, _merge  # noqa: E402
+from pinstt.certify.bounds import evaluate, net_params  # noqa: E402
+from pinstt.certify.tracking import mass_ratio_range  # noqa: E402
+from pinstt.certify.verify import verify_tube  # noqa: E402
+from pinstt.pipeline.preflight import load_case_and_spec  # noqa: E402
 from pinstt.sim.scenario import run_scenario  # noqa: E402
-from pinstt.tube.bounds import evaluate, net_params  # noqa: E402
+from pinstt.systems.settings import system_settings  # noqa: E402
 from pinstt.tube.store import load_tube  # noqa: E402
-from pinstt.tube.verify import verify_tube  # noqa: E402
 
 CASES = ["quadrotor", "stlcg-1", "stlcg-2", "stlfrag-1", "stlfrag-2", "omnibot", "formation"]
 

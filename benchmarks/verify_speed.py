@@ -14,15 +14,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pinstt.config import load_case
+from pinstt.case.config import load_case
+from pinstt.certify.collocation import make_collocation
+from pinstt.certify.export import export_onnx
+from pinstt.certify.float32 import float32_error_bound
+from pinstt.certify.verify import verify_tube
+from pinstt.deploy.model import TubeModel
 from pinstt.errors import InfeasibleError, NoTubeFoundError
 from pinstt.stl import parse_file
-from pinstt.tube.collocation import make_collocation
-from pinstt.tube.export import export_onnx
-from pinstt.tube.float32 import float32_error_bound
-from pinstt.tube.model import TubeModel
 from pinstt.tube.train import train
-from pinstt.tube.verify import verify_tube
 
 SPECS = Path(__file__).resolve().parents[1] / "specs"
 CASES = ("quadrotor", "stlcg-1", "stlcg-2", "stlfrag-1", "stlfrag-2", "omnibot", "franka", "formation")

@@ -4,7 +4,8 @@ The public library (docs/api.md); every name but the errors is imported on first
 ``import pinstt`` stays light (no numpy, onnxruntime or torch until a name needs them).
 """
 
-#: bumped whenever an artifact format changes (pinstt.artifacts.FORMAT_VERSIONS; CHANGELOG.md)
+#: bumped whenever an artifact format changes (pinstt.files.artifacts.FORMAT_VERSIONS;
+#: CHANGELOG.md)
 __version__ = "0.2.0"
 
 from pinstt.errors import PinsttError  # noqa: E402
@@ -14,21 +15,21 @@ _LAZY = {
     # the task: a spec and its settings
     "parse": "pinstt.stl.parser",
     "parse_file": "pinstt.stl.parser",
-    "load_case": "pinstt.config",
+    "load_case": "pinstt.case.config",
     # robustness of sampled signals
     "robustness": "pinstt.stl.semantics",
     "robustness_signal": "pinstt.stl.semantics",
     # the verified tube and the controller that tracks it
-    "TubeModel": "pinstt.tube.model",
+    "TubeModel": "pinstt.deploy.model",
     "controller_for_case": "pinstt.sim.scenario",
     "TwoStageController": "pinstt.control.controller",
-    "OnlineController": "pinstt.control.online",
-    "TubeSample": "pinstt.systems.base",
-    "Measurement": "pinstt.systems.base",
+    "OnlineController": "pinstt.deploy.online",
+    "TubeSample": "pinstt.control.loop",
+    "Measurement": "pinstt.control.loop",
     # artifact readers
-    "load_certificate": "pinstt.tube.certificate",
+    "load_certificate": "pinstt.certify.certificate",
     "load_tube": "pinstt.tube.store",
-    "read_json": "pinstt.artifacts",
+    "read_json": "pinstt.files.artifacts",
     "read_topics": "pinstt.sim.mcap_log",
     "read_metadata": "pinstt.sim.mcap_log",
 }

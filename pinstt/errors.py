@@ -68,7 +68,7 @@ class TrajectoryError(PinsttError, ValueError):
 
 class InfeasibleError(PinsttError):
     """The task is *proven* infeasible within the declared limits; the message names the proof
-    (the reachability bound, pinstt.tube.reach). Never raised without one."""
+    (the reachability bound, pinstt.certify.reach). Never raised without one."""
 
     exit_code = 3
 

@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
+from pinstt.certify.bounds import evaluate, net_params
+from pinstt.certify.tracking import TrackingSetup
 from pinstt.control.controller import Funnel, TwoStageController
-from pinstt.control.tracking import TrackingSetup
-from pinstt.systems.base import Measurement, TubeSample
-from pinstt.tube.bounds import evaluate, net_params
+from pinstt.control.loop import Measurement, TubeSample
 
 #: how each rollout picks w_i = +-wbar_i at every sub-step
 STRATEGIES = ("away", "toward", "with_error", "against_error", "with_input", "against_input",
@@ -53,8 +53,8 @@ def float32_tube(params: Any, t: np.ndarray) -> list[np.ndarray]:
     """(c, r, dc, dr) of the exported float32 ONNX graph at t, as the robot reads them."""
     import onnxruntime as ort
 
-    from pinstt.tube.export import _graph
-    from pinstt.tube.kernels import session_options
+    from pinstt.certify.export import _graph
+    from pinstt.certify.kernels import session_options
 
     sess = ort.InferenceSession(_graph(params).SerializeToString(), session_options(),
                                 providers=["CPUExecutionProvider"])
@@ -154,9 +154,9 @@ def setup_and_start(case_path: Any, params: Any) -> tuple[TrackingSetup, dict, l
     set, proven abar_r and whether tracking is proven."""
     from dataclasses import replace
 
-    from pinstt.commands.common import load_case_and_spec
-    from pinstt.control.tracking import tracking_setup
-    from pinstt.tube.verify import verify_tube
+    from pinstt.certify.tracking import tracking_setup
+    from pinstt.certify.verify import verify_tube
+    from pinstt.pipeline.preflight import load_case_and_spec
 
     case, spec = load_case_and_spec(case_path)
     result = verify_tube(params, spec, case)

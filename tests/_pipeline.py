@@ -8,7 +8,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from pinstt.cli import main
+from pinstt.commands.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -10,11 +10,11 @@ import pytest
 import torch
 
 import _adversarial as adv
-from pinstt.control.psi import make_psi
-from pinstt.control.tracking import AGENT_RADII, LAWS, TrackingSetup, tracking_checks
-from pinstt.systems.base import TubeSample
-from pinstt.tube.bounds import evaluate, net_params
-from pinstt.tube.float32 import float32_error_bound
+from pinstt.certify.bounds import evaluate, net_params
+from pinstt.certify.float32 import float32_error_bound
+from pinstt.certify.psi import make_psi
+from pinstt.certify.tracking import AGENT_RADII, LAWS, TrackingSetup, tracking_checks
+from pinstt.control.loop import TubeSample
 from pinstt.tube.network import TubeNet
 
 ROOT = Path(__file__).resolve().parents[1]

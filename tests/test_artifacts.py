@@ -13,20 +13,10 @@ from pathlib import Path
 import pytest
 
 from pinstt import __version__
-from pinstt.artifacts import (
-    FORMAT_VERSIONS,
-    atomic_path,
-    check_meta,
-    current_umask,
-    file_mode,
-    input_hash,
-    make_meta,
-    read_json,
-    sha256_bytes,
-    sha256_file,
-    write_json,
-)
 from pinstt.errors import ArtifactError
+from pinstt.files.artifacts import (FORMAT_VERSIONS, atomic_path, check_meta, current_umask,
+                                    file_mode, input_hash, make_meta, read_json, sha256_bytes,
+                                    sha256_file, write_json)
 
 
 @pytest.fixture

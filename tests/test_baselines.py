@@ -141,7 +141,7 @@ def test_in_process_synthesis_is_the_workflows_own_tube(tmp_path) -> None:  # no
     import shutil
     from pathlib import Path
 
-    from pinstt.cli import main
+    from pinstt.commands.cli import main
 
     root = Path(__file__).resolve().parents[1]
     shutil.copytree(root / "specs", tmp_path / "specs")

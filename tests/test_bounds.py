@@ -8,7 +8,7 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pinstt.tube.bounds import evaluate, net_params, network_bounds, prove
+from pinstt.certify.bounds import evaluate, net_params, network_bounds, prove
 from pinstt.tube.network import TubeNet
 
 torch.set_num_threads(1)

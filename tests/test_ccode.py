@@ -23,16 +23,16 @@ from pinstt.ccode.build import CompiledController, compile_shared, find_compiler
 from pinstt.ccode.export import agreement_ratio, case_controller, load_compiled, random_states
 from pinstt.ccode.loop import CompiledLoop
 from pinstt.ccode.source import check_sources, read_provenance, write_sources
-from pinstt.commands.common import load_case_and_spec
+from pinstt.certify.bounds import evaluate
+from pinstt.certify.export import check_deployed
+from pinstt.certify.float32 import FUNC_ACCURACY, float32_error_bound
+from pinstt.certify.params import NetParams
+from pinstt.certify.psi import make_psi
 from pinstt.control.controller import Funnel, TwoStageController
-from pinstt.control.psi import make_psi
 from pinstt.errors import ArtifactError, CertificateError
+from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.sim.closed_loop import simulate
-from pinstt.systems.base import Measurement, TubeSample
-from pinstt.tube.bounds import evaluate
-from pinstt.tube.export import check_deployed
-from pinstt.tube.float32 import FUNC_ACCURACY, float32_error_bound
-from pinstt.tube.params import NetParams
+from pinstt.control.loop import Measurement, TubeSample
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = ROOT / "specs"
@@ -305,7 +305,7 @@ def test_cli_export_and_simulate_with_the_compiled_controller(tmp_path: Path) ->
     with the compiled controller stays in its tube and matches Python within the bound."""
     from _pipeline import built_case
 
-    from pinstt.cli import main
+    from pinstt.commands.cli import main
 
     with built_case(tmp_path, "quadrotor") as root:
         a = "artifacts/quadrotor"

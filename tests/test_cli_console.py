@@ -1,4 +1,4 @@
-"""The installed `pinstt` script (pinstt.cli.console): a stage that loaded torch ends with
+"""The installed `pinstt` script (pinstt.commands.cli.console): a stage that loaded torch ends with
 os._exit, so its printed output and exit code must still come out whole."""
 
 from __future__ import annotations
@@ -20,11 +20,11 @@ def _script() -> str:
 
 
 def test_the_installed_script_is_console() -> None:
-    """The `pinstt` entry point is :func:`pinstt.cli.console` (the fast exit), not main."""
+    """The `pinstt` entry point is :func:`pinstt.commands.cli.console` (the fast exit), not main."""
     from importlib.metadata import entry_points
 
     found = [e.value for e in entry_points(group="console_scripts") if e.name == "pinstt"]
-    assert found == ["pinstt.cli:console"]
+    assert found == ["pinstt.commands.cli:console"]
 
 
 @pytest.mark.parametrize("command", ["train", "verify"])
@@ -41,10 +41,11 @@ def test_exit_code_and_message_survive_the_fast_exit(tmp_path, command):
 
 
 def _fake_console(body: str, **run: object) -> subprocess.CompletedProcess:
-    """Run :func:`pinstt.cli.console` with torch loaded and ``main`` replaced by a function of
-    ``body`` (indented lines), its output buffered as usual (PYTHONUNBUFFERED dropped)."""
+    """Run :func:`pinstt.commands.cli.console` with torch loaded and ``main`` replaced by a
+    function of ``body`` (indented lines), its output buffered as usual (PYTHONUNBUFFERED
+    dropped)."""
     code = ("import sys, torch\n"
-            "import pinstt.cli as cli\n"
+            "import pinstt.commands.cli as cli\n"
             f"def fake_main():\n{body}"
             "cli.main = fake_main\n"
             "cli.console()\n"

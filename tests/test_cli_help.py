@@ -7,7 +7,7 @@ import argparse
 
 import pytest
 
-from pinstt.cli import COMMANDS, _command_parser, build_parser, main
+from pinstt.commands.cli import COMMANDS, _command_parser, build_parser, main
 
 
 def test_a_mistyped_command_gets_a_suggestion_and_exit_2(capsys):

@@ -1,4 +1,4 @@
-"""`pinstt check` and `pinstt robustness` end to end (through pinstt.cli.main)."""
+"""`pinstt check` and `pinstt robustness` end to end (through pinstt.commands.cli.main)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinstt.cli import main
 from pinstt.commands.check import grid_spacing
+from pinstt.commands.cli import main
 
 SPECS = Path(__file__).resolve().parents[1] / "specs"
 CASE_IDS = ["omnibot", "quadrotor", "franka", "formation", "stlcg-1", "stlcg-2", "stlfrag-1", "stlfrag-2"]

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from _tubes import QUAD_CONTROLLER, QUAD_SYSTEM, AnalyticTube, planar_tube, quadrotor_tube
 
+from pinstt.certify.psi import make_psi
 from pinstt.control.feasibility import check_input, check_velocity
-from pinstt.control.psi import make_psi
 from pinstt.errors import ConfigError, TrajectoryError
 from pinstt.sim.closed_loop import simulate
 from pinstt.sim.scenario import make_plant, run_scenario
-from pinstt.systems.base import Plant, TubeSample
-from pinstt.systems.double_integrator import DoubleIntegrator
+from pinstt.control.loop import Plant, TubeSample
 from pinstt.systems.disturbance import disturbance_from_config
+from pinstt.systems.double_integrator import DoubleIntegrator
 
 SYSTEM = QUAD_SYSTEM
 CONTROLLER = QUAD_CONTROLLER
@@ -180,7 +180,7 @@ def test_controller_sees_only_tube_and_measurement() -> None:
 
 @pytest.mark.parametrize("scenario", ["nominal", "random", "worst_case"])
 def test_run_scenario_takes_the_case_files_sections(scenario: str) -> None:
-    from pinstt.config import load_case
+    from pinstt.case.config import load_case
 
     case = load_case(Path(__file__).resolve().parents[1] / "specs" / "quadrotor.yaml")
     res = run_scenario(quadrotor_tube(), case.system, case.controller, case.scenarios[scenario],

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pinstt.cli import main
-from pinstt.config import DEFAULTS, SCHEMA, load_case, per_axis
+from pinstt.case.config import DEFAULTS, SCHEMA, load_case, per_axis
+from pinstt.commands.cli import main
 from pinstt.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,12 +9,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pinstt.certify.psi import make_psi
 from pinstt.control.controller import (Funnel, TwoStageController, controller_from_config,
                                        funnel_input, reference_velocity)
 from pinstt.control.feasibility import check_input, check_velocity, max_disturbance
-from pinstt.control.psi import make_psi
 from pinstt.errors import ConfigError
-from pinstt.systems.base import Measurement, TubeSample
+from pinstt.control.loop import Measurement, TubeSample
 
 QUAD = {"psi": {"kind": "tanh_cubic", "gain": 5}, "law": "paper", "p_v": 0.4, "q_v": 0.002, "mu_v": 2.0,
         "a_r_bar": 2.5}

@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinstt.artifacts import make_meta
-from pinstt.cli import main
-from pinstt.commands.common import check_upstream
+from pinstt.commands.cli import main
 from pinstt.errors import ArtifactError
+from pinstt.files.artifacts import check_upstream, make_meta
 
 ROOT = Path(__file__).resolve().parents[1]
 CORPUS = ROOT / "tests" / "corpus"
@@ -195,12 +194,12 @@ def test_output_under_a_file_is_refused_before_the_work(tmp_path: Path,
 def test_unwritable_output_folder_is_reported_plainly(number: int, reason: str, tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
-    import pinstt.outputs
+    import pinstt.files.outputs
 
     def refuse(*args: object, **kwargs: object) -> None:
         raise OSError(number, "refused by the test")
 
-    monkeypatch.setattr(pinstt.outputs.tempfile, "mkstemp", refuse)
+    monkeypatch.setattr(pinstt.files.outputs.tempfile, "mkstemp", refuse)
     out = tmp_path / "out"
     code = main(["train", "--case", str(CASE), "--collocation", str(ART / "empty.npz"), "-o",
                  str(out / "tube.npz"), "--quiet"])
@@ -212,12 +211,12 @@ def test_unwritable_output_folder_is_reported_plainly(number: int, reason: str, 
 
 def test_disk_full_while_writing_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    import pinstt.tube.collocation
+    import pinstt.certify.collocation
 
     def full(*args: object, **kwargs: object) -> None:
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(pinstt.tube.collocation.np, "savez", full)
+    monkeypatch.setattr(pinstt.certify.collocation.np, "savez", full)
     out = tmp_path / "out"
     out.mkdir()
     code = main(["sample", "--case", str(CASE), "-o", str(out / "collocation.npz")])

@@ -11,16 +11,16 @@ import onnx
 import pytest
 import torch
 
-from pinstt.cli import main
-from pinstt.config import load_case
+from pinstt.case.config import load_case
+from pinstt.certify.bounds import prove
+from pinstt.certify.falsify import falsify
+from pinstt.certify.verify import verify_tube
+from pinstt.commands.cli import main
+from pinstt.deploy.model import TubeModel
 from pinstt.errors import ArtifactError, CertificateError
 from pinstt.sim.mcap_log import McapLog  # noqa: F401  (import check: the log module loads)
 from pinstt.stl import parse_file
-from pinstt.tube.bounds import prove
-from pinstt.tube.falsify import falsify
-from pinstt.tube.model import TubeModel
 from pinstt.tube.store import load_tube, save_tube
-from pinstt.tube.verify import verify_tube
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = "stlfrag-2"  # 2-D, fast to train
@@ -176,9 +176,9 @@ def _bump_embedded(model: onnx.ModelProto) -> None:
 
 def _edit_embedded_and_hash(model: onnx.ModelProto) -> None:
     """A careful tamperer: moves the centre, rebuilds the graph and every hash consistently."""
-    from pinstt.tube.certificate import weights_sha256
-    from pinstt.tube.custody import embed_weights, net_from_embedded
-    from pinstt.tube.export import _graph
+    from pinstt.certify.certificate import weights_sha256
+    from pinstt.certify.custody import embed_weights, net_from_embedded
+    from pinstt.certify.export import _graph
 
     props = {p.key: p.value for p in model.metadata_props}
     net = net_from_embedded(props["pinstt_tube_float64"], "x")
@@ -226,7 +226,7 @@ def test_simulate_accepts_certified_and_refuses_changed_case(pipeline, tmp_path,
 
 
 def test_raw_onnx_needs_uncertified(pipeline, tmp_path) -> None:
-    from pinstt.tube.export import export_onnx
+    from pinstt.certify.export import export_onnx
 
     net, _ = load_tube(pipeline / "tube.npz")
     export_onnx(net, tmp_path / "raw.onnx", {}, np.linspace(0, net.t_final, 9), 1e-3)
@@ -237,16 +237,16 @@ def test_raw_onnx_needs_uncertified(pipeline, tmp_path) -> None:
 
 def test_a_case_named_in_the_model_is_never_opened(pipeline, tmp_path, monkeypatch) -> None:
     """Without case= the model is refused before anything its metadata names is read."""
-    import pinstt.inputs
+    import pinstt.files.inputs
 
     opened: list[str] = []
-    real = pinstt.inputs.read_input
+    real = pinstt.files.inputs.read_input
 
     def spy(path, *args, **kwargs):
         opened.append(str(path))
         return real(path, *args, **kwargs)
 
-    monkeypatch.setattr(pinstt.inputs, "read_input", spy)
+    monkeypatch.setattr(pinstt.files.inputs, "read_input", spy)
     with pytest.raises(CertificateError, match="give the case settings"):
         TubeModel(pipeline / "verified.onnx")
     assert opened == []
@@ -257,7 +257,7 @@ def test_a_model_swapped_between_reads_is_refused_or_consistent(pipeline, tmp_pa
     """The file is read once: swapping it after that read changes nothing the model runs."""
     import onnx
 
-    import pinstt.inputs
+    import pinstt.files.inputs
 
     target = tmp_path / "verified.onnx"
     shutil.copy(pipeline / "verified.onnx", target)
@@ -266,7 +266,7 @@ def test_a_model_swapped_between_reads_is_refused_or_consistent(pipeline, tmp_pa
         if init.name == "bc":  # the centre head's bias
             values = onnx.numpy_helper.to_array(init) + np.float32(5.0)
             init.CopyFrom(onnx.numpy_helper.from_array(values, init.name))
-    real = pinstt.inputs.read_input
+    real = pinstt.files.inputs.read_input
 
     def swap_after_read(path, *args, **kwargs):
         data = real(path, *args, **kwargs)
@@ -274,7 +274,7 @@ def test_a_model_swapped_between_reads_is_refused_or_consistent(pipeline, tmp_pa
             onnx.save(forged, str(target))
         return data
 
-    monkeypatch.setattr(pinstt.inputs, "read_input", swap_after_read)
+    monkeypatch.setattr(pinstt.files.inputs, "read_input", swap_after_read)
     model = TubeModel(target, case=pipeline / f"{CASE}.yaml")
     reference = TubeModel(pipeline / "verified.onnx", case=pipeline / f"{CASE}.yaml")
     times = np.linspace(0.0, reference.t_final or 1.0, 7)
@@ -321,7 +321,7 @@ def test_non_finite_weights(pipeline, value) -> None:
 
 
 def test_depth_zero_tube_exports_within_bound(pipeline, tmp_path) -> None:
-    from pinstt.tube.export import export_onnx
+    from pinstt.certify.export import export_onnx
     from pinstt.tube.network import TubeNet
 
     torch.manual_seed(0)

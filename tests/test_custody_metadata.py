@@ -6,10 +6,10 @@ import onnx
 import pytest
 from test_custody import CASE, _bump_weight, _copy, _set_prop, _tamper_onnx, pipeline  # noqa: F401
 
-from pinstt.cli import main
+from pinstt.certify.custody import DERIVED_KEYS, PROVENANCE_KEYS
+from pinstt.commands.cli import main
+from pinstt.deploy.model import TubeModel
 from pinstt.errors import CertificateError
-from pinstt.tube.custody import DERIVED_KEYS, PROVENANCE_KEYS
-from pinstt.tube.model import TubeModel
 
 
 def _add_prop(key: str, value: str):  # noqa: ANN202

@@ -1,4 +1,4 @@
-"""Derived defaults (pinstt/derived.py): computed on load from the limits and the spec."""
+"""Derived defaults (pinstt/case/defaults.py): computed on load from the limits and the spec."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinstt.config import load_case
+from pinstt.case.config import load_case
 from pinstt.errors import ConfigError
 from pinstt.stl import ir, parse_file
 
@@ -78,7 +78,7 @@ def test_arm_needs_stated_rates(tmp_path: Path) -> None:
 
 
 def test_no_plan_record_reads_as_none(tmp_path: Path) -> None:
-    from pinstt.artifacts import make_meta
+    from pinstt.files.artifacts import make_meta
     from pinstt.plan.store import plan_found, read_plan, write_no_plan
 
     path = tmp_path / "plan.npz"
@@ -89,8 +89,8 @@ def test_no_plan_record_reads_as_none(tmp_path: Path) -> None:
 
 
 def test_plan_acceleration_within_tracking_budget(tmp_path: Path) -> None:
-    from pinstt.control.design import drift_budget
-    from pinstt.control.tracking import tracking_setup
+    from pinstt.certify.design import drift_budget
+    from pinstt.certify.tracking import tracking_setup
     from pinstt.plan.problem import acceleration_limits
 
     case = load_case(write(tmp_path))
@@ -106,7 +106,7 @@ def test_plan_cap_does_not_import_torch(tmp_path: Path) -> None:
     import sys
 
     path = write(tmp_path)
-    code = ("import sys; from pinstt.commands.common import load_case_and_spec; "
+    code = ("import sys; from pinstt.pipeline.preflight import load_case_and_spec; "
             "from pinstt.plan.problem import acceleration_limits; "
             f"c, s = load_case_and_spec({str(path)!r}); acceleration_limits(s, c); "
             "print('torch' in sys.modules)")

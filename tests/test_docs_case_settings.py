@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from pinstt.config import DEFAULTS, SCHEMA
+from pinstt.case.config import DEFAULTS, SCHEMA
 from pinstt.systems.disturbance import DISTURBANCE_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -103,8 +103,8 @@ def test_documented_defaults_match(name: str, key: str, value: Any) -> None:
 
 
 def test_every_certificate_check_is_explained() -> None:
-    source = (ROOT / "pinstt" / "tube" / "verify.py").read_text() \
-        + (ROOT / "pinstt" / "control" / "tracking.py").read_text()
+    source = (ROOT / "pinstt" / "certify" / "verify.py").read_text() \
+        + (ROOT / "pinstt" / "certify" / "tracking.py").read_text()
     names = set(re.findall(r'CheckResult\(\s*"([a-z0-9_]+)"', source))
     names |= set(re.findall(r'\(\s*"([a-z0-9_]+)",\s*(?:l_c|l_r|r_d),', source))
     assert {"speed", "radius_rate", "radius_min", "stl", "start", "falsification"} <= names

@@ -11,10 +11,10 @@ import pytest
 import torch
 
 import pinstt
-from pinstt.artifacts import make_meta
+from pinstt.certify.export import export_onnx
+from pinstt.deploy.model import TubeModel
 from pinstt.errors import ArtifactError, CertificateError
-from pinstt.tube.export import export_onnx
-from pinstt.tube.model import TubeModel
+from pinstt.files.artifacts import make_meta
 from pinstt.tube.network import TubeNet
 
 torch.set_num_threads(1)

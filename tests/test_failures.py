@@ -1,7 +1,7 @@
 """Failure behaviour of the stages: interrupts, unknown format versions, file modes.
 
-The stages run in this process through ``pinstt.cli.main`` (except the interrupt tests, which
-need a real process to signal) on the fast benchmark case stlfrag-2, built once per module.
+The stages run in this process through ``pinstt.commands.cli.main`` (except the interrupt tests,
+which need a real process to signal) on the fast benchmark case stlfrag-2, built once per module.
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinstt.artifacts import file_mode
+from pinstt.files.artifacts import file_mode
 from _pipeline import built_case
-from pinstt.cli import main
+from pinstt.commands.cli import main
 
 pytestmark = pytest.mark.slow
 
@@ -197,7 +197,7 @@ def test_inspect_marks_an_unreadable_upstream_artifact(built: Path,
 
 
 def _sha(path: Path) -> str:
-    from pinstt.artifacts import sha256_file
+    from pinstt.files.artifacts import sha256_file
 
     return sha256_file(path)
 
@@ -273,10 +273,10 @@ def test_signal_mid_training_leaves_no_artifact(tmp_path: Path, sig: signal.Sign
     before = sorted(p.name for p in out.iterdir())
     # a shell without job control starts background jobs with SIGINT ignored, and the child
     # would inherit that (Python then installs no handler): it gets Python's own, as in a
-    # terminal, before pinstt.cli runs as `python -m pinstt.cli` would run it
+    # terminal, before pinstt.commands.cli runs as `python -m pinstt.commands.cli` would run it
     start_cli = ("import runpy, signal, sys; signal.signal(signal.SIGINT, "
                  "signal.default_int_handler); sys.argv[0] = 'pinstt'; "
-                 "runpy.run_module('pinstt.cli', run_name='__main__', alter_sys=True)")
+                 "runpy.run_module('pinstt.commands.cli', run_name='__main__', alter_sys=True)")
     proc = subprocess.Popen(
         [sys.executable, "-c", start_cli, "train", "--case", str(tmp_path / "quadrotor.yaml"),
          "--collocation", str(out / "collocation.npz"), "-o", str(out / "tube.npz")],

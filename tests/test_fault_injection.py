@@ -2,7 +2,7 @@
 complete new ones, never a mix and never a temporary file; the message says which.
 
 The interrupts are real signals (SIGINT, SIGTERM) sent to this process at each step the
-writers mark (pinstt.outputs.FAULT_HOOK: a temporary file created, written, renamed), a full
+writers mark (pinstt.files.outputs.FAULT_HOOK: a temporary file created, written, renamed), a full
 disk (ENOSPC) as each file is written, and failed renames (EIO) at each rename; the stage runs
 in-process, so each case is deterministic.
 """
@@ -18,9 +18,9 @@ from pathlib import Path
 
 import pytest
 
-from pinstt import outputs
-from pinstt.artifacts import sha256_file
-from pinstt.cli import main
+from pinstt.commands.cli import main
+from pinstt.files import outputs
+from pinstt.files.artifacts import sha256_file
 from pinstt.sim.mcap_log import read_metadata
 
 ROOT = Path(__file__).resolve().parents[1]

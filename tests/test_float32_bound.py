@@ -8,9 +8,9 @@ import pytest
 import torch
 from onnx import TensorProto, helper
 
-from pinstt.tube.bounds import evaluate, net_params
-from pinstt.tube.export import _graph
-from pinstt.tube.float32 import FUNC_ACCURACY, U, float32_error_bound
+from pinstt.certify.bounds import evaluate, net_params
+from pinstt.certify.export import _graph
+from pinstt.certify.float32 import FUNC_ACCURACY, U, float32_error_bound
 from pinstt.tube.network import TubeNet
 
 

@@ -11,7 +11,7 @@ import pytest
 pin = pytest.importorskip("pinocchio", reason="the arm tests need pinocchio (pip install pin)")
 
 from pinstt.errors import ConfigError  # noqa: E402
-from pinstt.systems.base import Plant, TubeSample  # noqa: E402
+from pinstt.control.loop import Plant, TubeSample  # noqa: E402
 from pinstt.systems.franka import (  # noqa: E402
     SEQUENTIAL_REACH_TARGETS, TAU_BAR, FrankaArm, PandaKinematics, from_config, scenario_plant)
 from pinstt.systems.franka_control import damped_pinv, stage1_check  # noqa: E402

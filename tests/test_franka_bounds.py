@@ -12,7 +12,8 @@ import pytest
 pin = pytest.importorskip("pinocchio", reason="the arm tests need pinocchio (pip install pin)")
 
 from pinstt.systems import franka_bounds as fb  # noqa: E402
-from pinstt.systems.franka import FR3_Q_LOWER, FR3_Q_UPPER, add_payload, load_panda_model  # noqa: E402
+from pinstt.systems.franka import (FR3_Q_LOWER, FR3_Q_UPPER, add_payload,  # noqa: E402
+                                   load_panda_model)
 
 pytestmark = pytest.mark.arm
 QD_BAR = 2.3
@@ -137,10 +138,10 @@ def _still_tube():
 
 @pytest.mark.parametrize("extra", ["", ", payload_mass: 1.0, disturbance_bound: 3.0"])
 def test_arm_certificate_tube_certified_tracking_not_proven(tmp_path: Path, extra: str) -> None:
-    from pinstt.config import load_case
+    from pinstt.case.config import load_case
+    from pinstt.certify.certificate import tracking_verdict
+    from pinstt.certify.verify import verify_tube
     from pinstt.stl import parse_file
-    from pinstt.tube.certificate import tracking_verdict
-    from pinstt.tube.verify import verify_tube
 
     (tmp_path / "arm.stl").write_text(ARM_SPEC)
     (tmp_path / "arm.yaml").write_text(ARM_CASE.format(extra=extra))
@@ -169,11 +170,11 @@ def test_arm_certificate_survives_its_re_derivation(tmp_path: Path) -> None:
     tracking part must be deterministic (no timings) and strict JSON (no NaN)."""
     import json
 
-    from pinstt.config import load_case
+    from pinstt.case.config import load_case
+    from pinstt.certify.certificate import build_certificate, differences
+    from pinstt.certify.custody import rederive
+    from pinstt.certify.verify import verify_tube
     from pinstt.stl import parse_file
-    from pinstt.tube.certificate import build_certificate, differences
-    from pinstt.tube.custody import rederive
-    from pinstt.tube.verify import verify_tube
 
     (tmp_path / "arm.stl").write_text(ARM_SPEC)
     (tmp_path / "arm.yaml").write_text(ARM_CASE.format(extra=""))

@@ -17,9 +17,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from pinstt.artifacts import make_meta
 from pinstt.errors import PinsttError
-from pinstt.inputs import reading
+from pinstt.files.artifacts import make_meta
+from pinstt.files.inputs import reading
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "specs" / "quadrotor.stl"
@@ -38,7 +38,7 @@ def _arch(dim: int = 3, width: int = 4, depth: int = 1) -> dict:
 
 
 def _net():  # noqa: ANN202 - NetParams
-    from pinstt.tube.params import _shapes, params_from_state
+    from pinstt.certify.params import _shapes, params_from_state
 
     arch = _arch()
     rng = np.random.default_rng(0)
@@ -48,8 +48,8 @@ def _net():  # noqa: ANN202 - NetParams
 
 def _seeds() -> dict[str, bytes]:
     """One valid file of every kind a stage reads, made in memory (no training)."""
+    from pinstt.certify.export import _graph
     from pinstt.sim.mcap_log import McapLog
-    from pinstt.tube.export import _graph
     from pinstt.tube.store import save_tube
 
     out: dict[str, bytes] = {"spec": SPEC.read_bytes(), "case": CASE.read_bytes()}
@@ -136,7 +136,7 @@ def _spec(path: Path) -> None:
 
 
 def _case(path: Path) -> None:
-    from pinstt.commands.common import load_case_and_spec
+    from pinstt.pipeline.preflight import load_case_and_spec
 
     text = path.read_bytes().replace(b"spec: quadrotor.stl", f"spec: {SPEC}".encode())
     path.write_bytes(text)
@@ -150,7 +150,7 @@ def _tube(path: Path) -> None:
 
 
 def _collocation(path: Path) -> None:
-    from pinstt.tube.collocation import read_collocation
+    from pinstt.certify.collocation import read_collocation
 
     read_collocation(path)
 
@@ -163,13 +163,13 @@ def _plan(path: Path) -> None:
 
 
 def _certificate(path: Path) -> None:
-    from pinstt.tube.certificate import load_certificate
+    from pinstt.certify.certificate import load_certificate
 
     load_certificate(path)
 
 
 def _onnx(path: Path) -> None:
-    from pinstt.tube.model import TubeModel
+    from pinstt.deploy.model import TubeModel
 
     model = TubeModel(path, uncertified=True)
     model.evaluate(np.array([0.0, 0.5]))

@@ -1,5 +1,5 @@
 """Hostile inputs to every stage: refused cleanly (exit 2, the file named, no traceback, no
-hang, no contents quoted), read once and within caps (pinstt.inputs)."""
+hang, no contents quoted), read once and within caps (pinstt.files.inputs)."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinstt.cli import main
+from pinstt.commands.cli import main
 from pinstt.errors import ArtifactError, ConfigError, PinsttError, TrajectoryError
-from pinstt.inputs import load_npz, read_input, reading, digest
+from pinstt.files.inputs import load_npz, read_input, reading, digest
 from pinstt.plan.store import plan_found, read_plan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,7 +104,7 @@ def test_a_file_over_its_cap_is_refused_from_its_size(tmp_path: Path,
 def test_a_yaml_alias_bomb_is_refused_before_anything_is_built(
         capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """10^9 values are counted over the ~100 nodes of the document, never constructed."""
-    from pinstt import settings_file
+    from pinstt.files import settings as settings_file
 
     def never(*args: object, **kwargs: object) -> None:
         raise AssertionError("the document was constructed")
@@ -118,7 +118,7 @@ def test_a_yaml_alias_bomb_is_refused_before_anything_is_built(
 def test_expansion_is_counted_without_expanding() -> None:
     import yaml
 
-    from pinstt.settings_file import expanded_size
+    from pinstt.files.settings import expanded_size
 
     text = "a: &a [1, 2]\nb: &b [*a, *a, *a]\nc: [*b, *b]\n"
     # 1 mapping + 3 keys + a (1 + 2) + b (1 + 3 * 3) + c (1 + 2 * 10) = 38
@@ -127,7 +127,7 @@ def test_expansion_is_counted_without_expanding() -> None:
 
 
 def test_yaml_aliases_within_the_cap_still_load(tmp_path: Path) -> None:
-    from pinstt.settings_file import read_yaml
+    from pinstt.files.settings import read_yaml
 
     path = tmp_path / "ok.yaml"
     path.write_text("a: &a [1, 2, 3]\nb: *a\nc: {<<: {x: 1}, y: 2}\n")
@@ -170,7 +170,7 @@ def test_a_byte_order_mark_is_accepted_everywhere(tmp_path: Path,
     settings = tmp_path / "bom.yaml"
     settings.write_bytes(b"\xef\xbb\xbf" + CASE.read_bytes().replace(
         b"spec: quadrotor.stl", f"spec: {SPEC}".encode()))
-    from pinstt.config import load_case
+    from pinstt.case.config import load_case
 
     assert load_case(settings).name == "bom"
 
@@ -241,7 +241,7 @@ def test_inspect_opens_no_recorded_path_unless_named(tmp_path: Path,
 
 def test_inspect_survives_a_malformed_tracking_verdict(tmp_path: Path,
                                                        capsys: pytest.CaptureFixture[str]) -> None:
-    from pinstt.artifacts import make_meta
+    from pinstt.files.artifacts import make_meta
 
     cert = tmp_path / "certificate.json"
     for failed in ([1, "x", None], "nope", [{"name": "feas1", "margin": "big"}], {"a": 1}):
@@ -296,7 +296,7 @@ def test_no_command_prints_the_usage_and_exits_2(capsys: pytest.CaptureFixture[s
 def test_an_interrupt_during_a_native_import_arrives_after_it(tmp_path: Path,
                                                               monkeypatch: pytest.MonkeyPatch) -> None:
     """SIGINT inside the import is held: the module loads whole, then KeyboardInterrupt."""
-    from pinstt.imports import import_held
+    from pinstt.util.imports import import_held
 
     if not hasattr(signal, "pthread_sigmask"):
         pytest.skip("signals cannot be held on this platform")
@@ -322,7 +322,7 @@ def test_a_config_key_given_the_wrong_type_is_named(capsys: pytest.CaptureFixtur
                                                     tmp_path: Path) -> None:
     path = CORPUS / "settings" / "format-string-in-number.yaml"
     with pytest.raises(ConfigError, match="tube.width"):
-        from pinstt.config import load_case
+        from pinstt.case.config import load_case
 
         load_case(path)
 

@@ -1,4 +1,4 @@
-"""The kernel measurement (pinstt.tube.kernels): every float32 of the needed binades, its cache
+"""The kernel measurement (pinstt.certify.kernels): every float32 of the needed binades, its cache
 (keyed, digest-checked), and a kernel less accurate than the model widens the bound."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from pinstt.tube import float32, kernels
-from pinstt.tube.params import NetParams
+from pinstt.certify import float32, kernels
+from pinstt.certify.params import NetParams
 
 
 def test_binades_cover_every_float_of_the_range() -> None:

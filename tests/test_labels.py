@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
-from pinstt.cli import main
-from pinstt.tube.labels import CATCH_ALL, LABELS, label_of, number_paths
+from pinstt.certify.labels import CATCH_ALL, LABELS, label_of, number_paths
+from pinstt.commands.cli import main
 
 
 def test_every_number_of_a_point_mass_certificate_has_an_explicit_label(case_copy, tmp_path) -> None:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from pinstt.certify.bounds import evaluate, prove
 from pinstt.stl import ir, parse
 from pinstt.stl.backend import NUMPY, TorchOps
 from pinstt.stl.tube_bounds import predicate_bounds
-from pinstt.tube.bounds import evaluate, prove
 from pinstt.tube.network import TubeNet
 
 

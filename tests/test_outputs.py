@@ -1,5 +1,5 @@
 """Outputs that cannot hurt: devices, folders, inputs and each other refused before the work;
-free space reserved first; a stage's outputs land together (pinstt.outputs.OutputSet)."""
+free space reserved first; a stage's outputs land together (pinstt.files.outputs.OutputSet)."""
 
 from __future__ import annotations
 
@@ -12,11 +12,11 @@ import pytest
 import yaml
 from test_fault_injection import built  # noqa: F401  (the module fixture: every stage's outputs)
 
-from pinstt import outputs
-from pinstt.artifacts import write_json
-from pinstt.outputs import OutputSet, atomic_path
-from pinstt.cli import main
+from pinstt.commands.cli import main
 from pinstt.errors import OutputError
+from pinstt.files import outputs
+from pinstt.files.artifacts import write_json
+from pinstt.files.outputs import OutputSet, atomic_path
 from pinstt.sim.mcap_log import McapLog
 
 ROOT = Path(__file__).resolve().parents[1]

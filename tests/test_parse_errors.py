@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from pinstt.cli import main
+from pinstt.commands.cli import main
 from pinstt.errors import SpecError
 from pinstt.stl import parse
 

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinstt.cli import main
-from pinstt.commands.common import load_case_and_spec
+from pinstt.commands.cli import main
 from pinstt.errors import ConfigError, InfeasibleError, PlanNotFoundError, SpecError
+from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.plan import geometry, timing
 from pinstt.plan.milp import Solution
 from pinstt.plan.search import plan, planned_tries
@@ -235,7 +235,7 @@ def test_cli_writes_plan_npz_and_log(tmp_path: Path, capsys) -> None:  # noqa: A
 
 
 def test_warm_start_plan_needs_the_plan(tmp_path: Path) -> None:
-    from pinstt.tube.collocation import make_collocation
+    from pinstt.certify.collocation import make_collocation
     from pinstt.tube.train import build_network
     from pinstt.tube.warm_start import plan_radius, warm_start
 

@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pinstt.artifacts import make_meta
-from pinstt.commands.common import load_case_and_spec
+from pinstt.certify.collocation import make_collocation
+from pinstt.files.artifacts import make_meta
+from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.plan.search import plan
 from pinstt.plan.store import write_plan
-from pinstt.tube.collocation import make_collocation
 from pinstt.tube.train import build_network, network_shape
 from pinstt.tube.warm_start import plan_corners, plan_path, warm_start
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinstt.commands.common import load_case_and_spec
 from pinstt.errors import PlanNotFoundError
+from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.plan.search import plan, recurrent, segment_counts
 from pinstt.plan.settings import DEFAULT_SEGMENTS
 from pinstt.plan.spline import spline_peaks, spline_sample

@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from pinstt.cli import main
-from pinstt.progress import Progress
+from pinstt.commands.cli import main
+from pinstt.util.progress import Progress
 
 
 class Terminal(io.StringIO):
@@ -32,7 +32,7 @@ def test_plain_lines_in_a_log_with_count_share_and_eta() -> None:
 
 
 def test_a_log_does_not_import_tqdm() -> None:
-    code = ("import io, sys\nfrom pinstt.progress import Progress\n"
+    code = ("import io, sys\nfrom pinstt.util.progress import Progress\n"
             "with Progress(3, 'x', stream=io.StringIO(), every=0.0) as bar:\n    bar.update()\n"
             "print('tqdm' in sys.modules)")
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

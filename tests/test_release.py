@@ -11,7 +11,7 @@ from pathlib import Path
 import yaml
 
 import pinstt
-from pinstt.artifacts import FORMAT_VERSIONS
+from pinstt.files.artifacts import FORMAT_VERSIONS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,7 +37,7 @@ def test_the_newest_changelog_entry_is_this_version():
 
 
 def test_version_prints_the_formats_it_reads():
-    out = subprocess.run([sys.executable, "-m", "pinstt.cli", "--version"], check=True,
+    out = subprocess.run([sys.executable, "-m", "pinstt.commands.cli", "--version"], check=True,
                          capture_output=True, text=True).stdout
     assert out.splitlines()[0] == f"pinstt {pinstt.__version__}"
     for kind, number in FORMAT_VERSIONS.items():

@@ -18,7 +18,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pinstt.cli import main
+from pinstt.commands.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 VALID = yaml.safe_load((ROOT / "specs" / "quadrotor.yaml").read_text())

@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 import torch
 
-from pinstt.artifacts import make_meta
-from pinstt.cli import main
-from pinstt.control.psi import make_psi
-from pinstt.control.tracking import TrackingSetup
+from pinstt.certify.bounds import evaluate, net_params
+from pinstt.certify.curvature import curvature_bounds
+from pinstt.certify.psi import make_psi
+from pinstt.certify.sanity import check_network
+from pinstt.certify.tracking import TrackingSetup
+from pinstt.commands.cli import main
 from pinstt.errors import ArtifactError, ConfigError
+from pinstt.files.artifacts import make_meta
 from pinstt.stl.parser import parse
-from pinstt.tube.bounds import evaluate, net_params
-from pinstt.tube.curvature import curvature_bounds
 from pinstt.tube.network import TubeNet
-from pinstt.tube.sanity import check_network
 from pinstt.tube.store import save_tube
 
 
@@ -51,7 +51,7 @@ def test_sanity_refuses_a_radius_head_of_the_wrong_sign(field, value, words) -> 
 def test_verify_refuses_a_hand_made_tube_with_a_negative_radius_scale(case_copy, tmp_path,
                                                                       capsys) -> None:
     yml = case_copy("stlfrag-2")
-    from pinstt.commands.common import load_case_and_spec
+    from pinstt.pipeline.preflight import load_case_and_spec
 
     case, spec = load_case_and_spec(yml)
     torch.manual_seed(0)
@@ -92,7 +92,7 @@ def test_tracking_setup_refuses_the_wrong_sign(over, key) -> None:
 
 def test_tracking_fails_where_the_radius_bound_is_not_positive() -> None:
     """Every tracking bound divides by r: a cell whose proven r is <= 0 fails the proof."""
-    from pinstt.control.tracking import tracking_checks
+    from pinstt.certify.tracking import tracking_checks
 
     p = replace(_net(r_floor=0.0), head_b=_net().head_b - np.array([0.0, 0.0, 60.0]))
     c, r, dc, dr = evaluate(p, np.array([0.0]))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from pinstt.cli import main
+from pinstt.commands.cli import main
 from pinstt.sim.mcap_log import read_topics
 
 

@@ -41,8 +41,8 @@ def test_quadrotor_pipeline_through_slurm() -> None:
 
 
 def test_a_refused_train_args_stops_the_run_before_any_job() -> None:
-    # train_args is allow-listed (pinstt.workflow_args): an unknown option is refused while the
-    # workflow is read, with the config key named, and nothing reaches the cluster
+    # train_args is allow-listed (pinstt.pipeline.workflow_args): an unknown option is refused
+    # while the workflow is read, with the config key named, and nothing reaches the cluster
     proc = run_script(PINSTT_SLURM_SNAKEMAKE_ARGS="--config train_args=--no-such-option")
     assert proc.returncode != 0, proc.stdout[-3000:] + proc.stderr[-5000:]
     assert "train_args: '--no-such-option' is not allowed" in proc.stderr, proc.stderr[-5000:]

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from _pipeline import built_case
-from pinstt.cli import main
+from pinstt.commands.cli import main
 
 pytestmark = pytest.mark.slow
 
@@ -28,7 +28,7 @@ HEAVY = ("torch", "onnx", "onnxruntime", "matplotlib", "highspy", "scipy")
 #: run ``pinstt ARGV`` in this fresh interpreter, then print the exit code and heavy modules
 PROBE = """
 import json, sys
-from pinstt.cli import main
+from pinstt.commands.cli import main
 code = main(sys.argv[1:])
 print(json.dumps({"code": code, "loaded": sorted(m for m in %r if m in sys.modules)}))
 """ % (HEAVY,)
@@ -104,7 +104,7 @@ BLOCKED_PROBE = """
 import json, sys
 for name in %r:
     sys.modules[name] = None  # import name now fails as if it were not installed
-from pinstt.cli import main
+from pinstt.commands.cli import main
 try:
     code = main(sys.argv[1:])
 except SystemExit as exc:  # argparse refusing the arguments

@@ -9,11 +9,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pinstt.cli import main
-from pinstt.config import load_case
-from pinstt.derive import apply_assignments, derive_case
+from pinstt.case.config import load_case
+from pinstt.case.variant import apply_assignments, derive_case
+from pinstt.commands.cli import main
 from pinstt.errors import ConfigError
-from pinstt.sweep import load_sweep, overrides, to_text, to_tsv, variant_row
+from pinstt.pipeline.sweep import load_sweep, overrides, to_text, to_tsv, variant_row
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 import torch
 
+from pinstt.certify.bounds import evaluate, net_params
+from pinstt.certify.curvature import curvature_bounds, evaluate_second
+from pinstt.certify.psi import make_psi
+from pinstt.certify.tracking import (TrackingSetup, cell_bounds, reference_rate_bound,
+                                     tracking_checks)
 from pinstt.control.controller import Funnel, TwoStageController
-from pinstt.control.psi import make_psi
-from pinstt.control.tracking import TrackingSetup, cell_bounds, reference_rate_bound, tracking_checks
 from pinstt.sim.guarantee import coverage, judge
-from pinstt.systems.base import Measurement, TubeSample
-from pinstt.tube.bounds import evaluate, net_params
-from pinstt.tube.curvature import curvature_bounds, evaluate_second
+from pinstt.control.loop import Measurement, TubeSample
 from pinstt.tube.network import TubeNet
 
 
@@ -63,7 +64,7 @@ def test_psi_constants_bound_the_dense_values(kind: str, gain: float) -> None:
 
 
 def test_psi_without_proven_constants_is_refused() -> None:
-    from pinstt.control.psi import Psi, psi_constants
+    from pinstt.certify.psi import Psi, psi_constants
     from pinstt.errors import ConfigError
 
     odd = Psi("mine", 1.0, np.tanh, np.tanh)
@@ -189,7 +190,7 @@ def test_coverage_and_verdict() -> None:
 
 
 def test_drift_budget_is_the_largest_drift_the_hold_conditions_accept() -> None:
-    from pinstt.control.design import drift_budget
+    from pinstt.certify.design import drift_budget
 
     setup = _setup("feedforward", p_v=0.2, taubar=6.0)
     gamma = np.array([[0.05, 0.2], [0.2, 0.3]])
@@ -209,7 +210,7 @@ def test_drift_budget_is_the_largest_drift_the_hold_conditions_accept() -> None:
 
 
 def test_design_refuses_limits_no_tube_can_meet(case_copy, capsys) -> None:
-    from pinstt.cli import main
+    from pinstt.commands.cli import main
 
     ok = case_copy("stlcg-1")
     assert main(["design", "--case", str(ok)]) == 0
@@ -224,7 +225,7 @@ def test_design_refuses_limits_no_tube_can_meet(case_copy, capsys) -> None:
 def test_the_proof_is_coarse_first_and_fine_only_when_a_check_fails() -> None:
     """Cells of several control steps bound every step in them, so a coarse pass that proves
     everything is a proof; a failure there is decided on the finest cells instead."""
-    from pinstt.control.tracking import COARSE_CELLS, MAX_CELLS, _cell_count
+    from pinstt.certify.tracking import COARSE_CELLS, MAX_CELLS, _cell_count
 
     net = _net(seed=0, t_final=100.0)
     p = net_params(net)
@@ -247,7 +248,7 @@ def test_coarse_cells_never_prove_more_than_fine_ones(law: str, mu_v: float) -> 
     margin it proves is at most the margin of the one-step cells."""
     from dataclasses import replace
 
-    from pinstt.control.tracking import _checks_on_cells
+    from pinstt.certify.tracking import _checks_on_cells
 
     net = _net(seed=1, t_final=100.0)
     p = net_params(net)

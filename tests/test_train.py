@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 import torch
 
-from pinstt.cli import main
-from pinstt.config import load_case
+from pinstt.case.config import load_case
+from pinstt.certify.bounds import evaluate
+from pinstt.certify.certificate import weights_sha256
+from pinstt.certify.collocation import make_collocation, read_collocation
+from pinstt.commands.cli import main
 from pinstt.errors import ArtifactError, ConfigError, InfeasibleError, NoTubeFoundError
 from pinstt.stl import parse, parse_file
+from pinstt.stl.goals import training_goals
 from pinstt.stl.tube_bounds import tube_robustness
-from pinstt.tube.bounds import evaluate
-from pinstt.tube.certificate import weights_sha256
-from pinstt.tube.collocation import make_collocation, read_collocation
-from pinstt.tube.goals import training_goals
 from pinstt.tube.store import load_tube, save_tube
 from pinstt.tube.train import TubeObjective, no_tube_message, train
 

@@ -10,14 +10,14 @@ from pathlib import Path
 import pytest
 import torch
 
-from pinstt.cli import main
-from pinstt.config import load_case
+from pinstt.case.config import load_case
+from pinstt.certify.collocation import make_collocation
+from pinstt.certify.falsify import falsify
+from pinstt.certify.verify import verify_tube
+from pinstt.commands.cli import main
 from pinstt.stl import parse, parse_file
-from pinstt.tube.collocation import make_collocation
-from pinstt.tube.falsify import falsify
 from pinstt.tube.network import TubeNet
 from pinstt.tube.train import train
-from pinstt.tube.verify import verify_tube
 
 LINE_SPEC = """signal x, y
 horizon 2
@@ -149,7 +149,7 @@ def test_cli_certificate_export_and_refusals(case_copy, tmp_path, capsys) -> Non
     onnx_path = tmp_path / "verified.onnx"
     assert main(["export", "--case", str(yml), "--tube", str(tmp_path / "tube.npz"), "--certificate", str(cert),
                  "-o", str(onnx_path)]) == 0
-    from pinstt.tube.model import TubeModel
+    from pinstt.deploy.model import TubeModel
 
     model = TubeModel(onnx_path, case=yml)
     assert model.signal_names == ("x", "y")

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 import torch
 
-from pinstt.commands.common import load_case_and_spec
-from pinstt.commands.simulate import system_settings
-from pinstt.config import load_case
-from pinstt.cli import main
+from pinstt.case.config import load_case
+from pinstt.certify.collocation import make_collocation
+from pinstt.commands.cli import main
 from pinstt.errors import ConfigError
+from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.stl.tube_bounds import tube_robustness
-from pinstt.tube.collocation import make_collocation
+from pinstt.systems.settings import system_settings
 from pinstt.tube.train import TubeObjective, build_network, initial_state
 from pinstt.tube.warm_start import (FIT_PER_MOVE, FIT_PER_SECOND, Waypoint, hermite_path,
                                     parse_waypoints, waypoint_grid, warm_start)
@@ -185,7 +185,7 @@ spec (F[0,12] A) & (F[15,30] B) & (G[0,30] !O)
 
 def plan_case(tmp_path: Path, extra: str = "") -> tuple:
     """A 2-D reach-avoid task with a plan from ``pinstt plan`` (case, spec, plan path)."""
-    from pinstt.cli import main
+    from pinstt.commands.cli import main
 
     (tmp_path / "task.stl").write_text(PLAN_SPEC)
     (tmp_path / "task.yaml").write_text(
@@ -231,7 +231,7 @@ def test_quick_attempt_certifies_and_falls_back_when_it_fails(tmp_path: Path,
     import io
 
     import pinstt.tube.train as train_module
-    from pinstt.tube.verify import verify_tube
+    from pinstt.certify.verify import verify_tube
 
     case, spec, plan = plan_case(tmp_path)
     coll = make_collocation(spec, case.tube, str(case.path))

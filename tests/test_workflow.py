@@ -72,7 +72,7 @@ def snakemake(workdir: Path, *args: str, timeout: float = 300) -> subprocess.Com
 
 def pinstt(workdir: Path, *args: str) -> subprocess.CompletedProcess[str]:
     """``pinstt ARGS`` in ``workdir``."""
-    return subprocess.run([sys.executable, "-m", "pinstt.cli", *args], cwd=workdir,
+    return subprocess.run([sys.executable, "-m", "pinstt.commands.cli", *args], cwd=workdir,
                           capture_output=True, text=True, timeout=120, check=False)
 
 
@@ -147,7 +147,7 @@ def test_nominal_simulation_and_inspect(built: tuple[Path, subprocess.CompletedP
     text = pinstt(workdir, "inspect", "artifacts/quadrotor/verified.onnx", "--inputs",
                   "artifacts/quadrotor", "specs")
     assert text.returncode == 0, text.stderr
-    from pinstt.artifacts import FORMAT_VERSIONS
+    from pinstt.files.artifacts import FORMAT_VERSIONS
 
     assert text.stdout.startswith(f"artifacts/quadrotor/verified.onnx: onnx "
                                   f"v{FORMAT_VERSIONS['onnx']}")

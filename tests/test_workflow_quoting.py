@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from pinstt.errors import ConfigError
-from pinstt.workflow_args import train_arguments
+from pinstt.pipeline.workflow_args import train_arguments
 
 ROOT = Path(__file__).resolve().parents[1]
 RULES = sorted((ROOT / "workflow" / "rules").glob("*.smk")) + [ROOT / "workflow" / "Snakefile"]

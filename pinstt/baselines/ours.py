@@ -56,17 +56,17 @@ def synthesise(case: str, specs: str | Path = "specs",
     weights as ``artifacts/<case>/tube.npz``: training is deterministic)."""
     import tempfile
 
-    from pinstt.commands.common import load_case_and_spec
-    from pinstt.artifacts import make_meta
+    from pinstt.certify.collocation import make_collocation
+    from pinstt.certify.params import net_params
+    from pinstt.certify.verify import verify_tube
     from pinstt.errors import ConfigError, InfeasibleError, PlanNotFoundError
+    from pinstt.files.artifacts import make_meta
+    from pinstt.pipeline.preflight import load_case_and_spec
     from pinstt.plan.search import plan
     from pinstt.plan.store import write_plan
     from pinstt.plan.uses import plan_stated, uses_plan
-    from pinstt.tube.collocation import make_collocation
-    from pinstt.tube.params import net_params
     from pinstt.tube.store import load_tube
     from pinstt.tube.train import train
-    from pinstt.tube.verify import verify_tube
 
     cfg, spec = load_case_and_spec(Path(specs, f"{case}.yaml"))
     seconds: dict[str, float] = {}
@@ -108,11 +108,11 @@ def simulate(case: str, scenario: dict[str, Any] | str = "nominal", specs: str |
     Returns the :class:`BaselineResult` (online time: the controller's own measured time) and
     the raw :class:`pinstt.sim.closed_loop.SimulationResult`.
     """
-    from pinstt.commands.common import load_case_and_spec
-    from pinstt.commands.simulate import system_settings
+    from pinstt.deploy.model import TubeModel
+    from pinstt.pipeline.preflight import load_case_and_spec
     from pinstt.sim.scenario import run_scenario
     from pinstt.stl.semantics import robustness
-    from pinstt.tube.model import TubeModel
+    from pinstt.systems.settings import system_settings
 
     case_path = Path(specs, f"{case}.yaml")
     cfg, spec = load_case_and_spec(case_path)

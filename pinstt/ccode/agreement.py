@@ -27,9 +27,9 @@ from typing import Any
 
 import numpy as np
 
+from pinstt.certify.psi import Psi, _bisect
 from pinstt.control.controller import TwoStageController
-from pinstt.control.psi import Psi, _bisect
-from pinstt.systems.base import ControlOutput, Measurement, TubeSample
+from pinstt.control.loop import ControlOutput, Measurement, TubeSample
 
 #: relative slack (times taubar) for the double-precision evaluation of the law
 SLACK = 1e-9

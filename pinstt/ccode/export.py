@@ -19,11 +19,11 @@ import numpy as np
 from pinstt.ccode.agreement import input_difference_bound
 from pinstt.ccode.build import CompiledController, compile_shared
 from pinstt.ccode.source import is_arm, write_sources
+from pinstt.certify.bounds import evaluate
+from pinstt.certify.export import check_deployed, proven_float32_bound
+from pinstt.certify.params import NetParams
 from pinstt.errors import CertificateError
-from pinstt.systems.base import Measurement, TubeSample
-from pinstt.tube.bounds import evaluate
-from pinstt.tube.export import check_deployed, proven_float32_bound
-from pinstt.tube.params import NetParams
+from pinstt.control.loop import Measurement, TubeSample
 
 #: random states at which the compiled law is compared with the Python one before writing
 AGREEMENT_STATES = 200
@@ -41,8 +41,8 @@ class ControllerCheck:
 
 def case_controller(case: Any, spec: Any) -> tuple[Any, Any]:
     """(plant, controller) of a case exactly as ``pinstt simulate`` builds them."""
-    from pinstt.commands.simulate import system_settings
     from pinstt.sim.scenario import make_plant
+    from pinstt.systems.settings import system_settings
 
     plant = make_plant(system_settings(case, spec), None)
     return plant, plant.make_controller(case.controller)

@@ -15,11 +15,11 @@ from typing import Any
 import numpy as np
 
 from pinstt.ccode.literals import c_array, c_double
+from pinstt.certify.psi import Psi
 from pinstt.control.controller import TwoStageController
-from pinstt.control.psi import Psi
 from pinstt.errors import ConfigError
 
-#: Psi kinds the generator writes (those of :mod:`pinstt.control.psi`)
+#: Psi kinds the generator writes (those of :mod:`pinstt.certify.psi`)
 PSI_KINDS = ("tanh_cubic", "tanh", "saturated_linear")
 
 

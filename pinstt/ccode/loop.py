@@ -16,14 +16,14 @@ import numpy as np
 from pinstt.ccode.agreement import input_difference_bound
 from pinstt.ccode.build import CompiledController
 from pinstt.errors import CertificateError
-from pinstt.systems.base import ControlOutput, Measurement, TubeSample
+from pinstt.control.loop import ControlOutput, Measurement, TubeSample
 
 
 def compiled_loop(folder: Path, tube: Any, case: Any, spec: Any, build_dir: Path) -> "CompiledLoop":
     """Check, compile and load the C controller in ``folder`` for a certified TubeModel."""
     from pinstt.ccode.export import case_controller, load_compiled
     from pinstt.ccode.source import HEADER_NAME, SOURCE_NAME, check_sources
-    from pinstt.tube.custody import WEIGHTS_KEY, net_from_embedded
+    from pinstt.certify.custody import WEIGHTS_KEY, net_from_embedded
 
     net = net_from_embedded(tube.metadata[WEIGHTS_KEY], str(tube.path))
     _, controller = case_controller(case, spec)

@@ -1,6 +1,6 @@
 """exp, tanh, sigmoid and log for the generated C code, in double, with a proven error bound.
 
-The float32 error bound of the tube (:mod:`pinstt.tube.float32`) assumes each elementwise
+The float32 error bound of the tube (:mod:`pinstt.certify.float32`) assumes each elementwise
 function is accurate to ``ABS + REL |f|`` (its ``FUNC_ACCURACY``, 2-16 float32 units). The
 generated code computes each such function in double with the routines below and rounds the
 result once to float, so its error is at most ``u |f| + D`` with ``u = 2**-24`` and ``D`` the
@@ -35,7 +35,7 @@ TANH_ABS = 1e-13
 SIGMOID_ABS = 1e-13
 LOG_REL = 1e-13
 #: (abs, rel) accuracy of each function *after* the rounding to float32, in the form of
-#: :data:`pinstt.tube.float32.FUNC_ACCURACY`: ``|fl32(f_d(z)) - f(z)| <= ABS + REL |f(z)|``
+#: :data:`pinstt.certify.float32.FUNC_ACCURACY`: ``|fl32(f_d(z)) - f(z)| <= ABS + REL |f(z)|``
 #: (``|fl32(y) - y| <= u |y|`` and ``|y| <= |f| + D``)
 C_FUNC_ACCURACY: dict[str, tuple[float, float]] = {
     "tanh": (TANH_ABS * (1 + U), U),

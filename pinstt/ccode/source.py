@@ -12,15 +12,14 @@ import re
 from pathlib import Path
 from typing import Any
 
-from pinstt.artifacts import atomic_path
-from pinstt.ccode.law import (ARM_LAW_SIGNATURE, POINT_MASS_LAW_SIGNATURE, arm_law,
-                              point_mass_law)
+from pinstt.ccode.law import ARM_LAW_SIGNATURE, POINT_MASS_LAW_SIGNATURE, arm_law, point_mass_law
 from pinstt.ccode.literals import c_double
 from pinstt.ccode.mathlib import C_SOURCE as MATH_SOURCE
 from pinstt.ccode.tube import tube_source
+from pinstt.certify.params import NetParams
 from pinstt.control.controller import TwoStageController
 from pinstt.errors import ArtifactError, CertificateError
-from pinstt.tube.params import NetParams
+from pinstt.files.artifacts import atomic_path
 
 HEADER_NAME = "controller.h"
 SOURCE_NAME = "controller.c"
@@ -298,8 +297,8 @@ def write_sources(folder: Path, net: NetParams, controller: Any,
 
 
 def _read(path: Path) -> str:
-    """A generated file's text, read once through :mod:`pinstt.inputs`."""
-    from pinstt.inputs import ARTIFACT_LIMIT, read_text
+    """A generated file's text, read once through :mod:`pinstt.files.inputs`."""
+    from pinstt.files.inputs import ARTIFACT_LIMIT, read_text
 
     return read_text(path, "generated controller file", limit=ARTIFACT_LIMIT)
 

@@ -1,9 +1,9 @@
-"""The tube network as C: float32, node for node the graph of :mod:`pinstt.tube.export`.
+"""The tube network as C: float32, node for node the graph of :mod:`pinstt.certify.export`.
 
 Every float32 operation of the ONNX graph is one float32 operation here, on the same float32
 constants (each float64 weight rounded once, the centre's scale folded into the head, the first
 layer's derivative ``gain W0`` rounded as one constant), so the proven bound of
-:mod:`pinstt.tube.float32` covers this code: its MatMul bound holds for any summation order
+:mod:`pinstt.certify.float32` covers this code: its MatMul bound holds for any summation order
 (and for FMA), its Mul / Add / Sub count one rounding each (an FMA rounds once where two are
 counted), and Tanh, Sigmoid, Exp and Log are the routines of :mod:`pinstt.ccode.mathlib`,
 rounded once to float, within the accuracy the bound assumes.
@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from pinstt.ccode.literals import c_array, c_float
-from pinstt.tube.params import NetParams
+from pinstt.certify.params import NetParams
 
 #: partial sums of each dot product
 LANES = 8

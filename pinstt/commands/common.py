@@ -4,14 +4,9 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
-from pinstt.artifacts import input_hash, sha256_file
-from pinstt.config import CaseConfig, load_case
-from pinstt.errors import ArtifactError
-from pinstt.outputs import OutputSet
-from pinstt.preflight import check_case
-from pinstt.stl import ir, parse_file
+from pinstt.case.config import CaseConfig
+from pinstt.files.outputs import OutputSet
 
 
 def add_case_argument(parser: argparse.ArgumentParser) -> None:
@@ -33,13 +28,6 @@ def conventional_output(args: argparse.Namespace, default: str) -> Path:
         return args.output
     return Path(default.replace("<case>", Path(args.case).stem))
 
-
-def load_case_and_spec(path: Path) -> tuple[CaseConfig, ir.Spec]:
-    """The validated case settings (all that any later stage reads) and its parsed spec."""
-    case = load_case(path)
-    spec = parse_file(case.spec_path)
-    check_case(case, spec)
-    return case, spec
 
 
 def stage_outputs(outputs: dict[str, Path | None], inputs: dict[str, Path | None],
@@ -67,19 +55,3 @@ def write_stage_log(path: Path, meta: dict, topic: str, messages: list[dict]) ->
     with McapLog(path, metadata=meta) as log:
         for i, message in enumerate(messages):
             log.write(topic, float(i), message)
-
-
-def check_upstream(meta: dict[str, Any], path: Path, inputs: dict[str, Path]) -> None:
-    """Refuse an upstream artifact made from different spec/case files than the current ones."""
-    recorded_case = (meta.get("inputs", {}).get("case") or {}).get("path")
-    current_case = inputs.get("case")
-    if recorded_case and current_case is not None and Path(recorded_case).stem != \
-            Path(current_case).stem and input_hash(meta, "case") != sha256_file(current_case):
-        raise ArtifactError(f"{path}: was made for another case, '{Path(recorded_case).stem}' "
-                            f"(from {recorded_case}), not '{Path(current_case).stem}' "
-                            f"({current_case}); use this case's own artifacts")
-    for name, current in inputs.items():
-        recorded = input_hash(meta, name)
-        if recorded is not None and recorded != sha256_file(current):
-            raise ArtifactError(f"{path}: was made from a different {name} ({current} changed "
-                                f"since); rebuild it (e.g. rerun snakemake)")

@@ -22,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the derived settings and the spec copy, both validated as a case."""
-    from pinstt.derive import derive_case
+    from pinstt.case.variant import derive_case
 
     case = derive_case(args.case, args.assignments, args.output)
     print(f"{args.output}: case '{case.name}' from {args.case} "

@@ -14,8 +14,9 @@ import argparse
 import json
 from typing import Any
 
-from pinstt.commands.common import add_case_argument, load_case_and_spec
+from pinstt.commands.common import add_case_argument
 from pinstt.errors import CertificateError, ConfigError
+from pinstt.pipeline.preflight import load_case_and_spec
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,7 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the design as JSON")
 
 
-#: the settings filled in on load when a case leaves them out (pinstt.derived, pinstt.config)
+#: the settings filled in on load when a case leaves them out (pinstt.case.defaults,
+#: pinstt.case.config)
 DERIVED_KEYS = (("tube", "L_c", "m/s", "the centre's speed bound"),
                 ("tube", "L_r", "m/s", "the radius' rate bound"),
                 ("tube", "grid_spacing", "s", "the verifier's time grid"),
@@ -38,7 +40,7 @@ DERIVED_KEYS = (("tube", "L_c", "m/s", "the centre's speed bound"),
 
 def derived_values(case: Any) -> list[dict[str, Any]]:
     """Each of DERIVED_KEYS with its value in use and whether the settings file states it."""
-    from pinstt.settings_file import read_yaml
+    from pinstt.files.settings import read_yaml
 
     raw = read_yaml(case.path)
     rows = []
@@ -75,11 +77,11 @@ def format_values(rows: list[dict[str, Any]], case: Any, needs: list[Any]) -> st
 
 
 def run(args: argparse.Namespace) -> int:
-    from pinstt.control.design import design, format_design
-    from pinstt.control.tracking import tracking_setup
+    from pinstt.certify.design import design, format_design
+    from pinstt.certify.tracking import tracking_setup
 
+    from pinstt.certify.task import initial_state
     from pinstt.stl.speed_need import speed_needs
-    from pinstt.tube.task import initial_state
 
     case, spec = load_case_and_spec(args.case)
     rows = derived_values(case)

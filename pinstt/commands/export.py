@@ -14,13 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from pinstt.artifacts import make_meta, sha256_file
-from pinstt.commands.common import case_files, case_inputs, load_case_and_spec, stage_outputs
+from pinstt.certify.certificate import differences, load_certificate
+from pinstt.certify.custody import (WEIGHTS_KEY, check_certificate_inputs, derived_metadata,
+                                    rederive)
+from pinstt.certify.export import export_onnx
+from pinstt.certify.float32 import float32_cells
+from pinstt.commands.common import case_files, case_inputs, stage_outputs
 from pinstt.errors import ArtifactError, CertificateError
-from pinstt.tube.certificate import differences, load_certificate
-from pinstt.tube.custody import (WEIGHTS_KEY, check_certificate_inputs, derived_metadata,
-                                 float32_cells, rederive)
-from pinstt.tube.export import export_onnx
+from pinstt.files.artifacts import make_meta, sha256_file
+from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.tube.store import load_tube
 
 
@@ -42,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def onnx_bytes(net: object) -> int:
     """A floor on the model's size: float32 graph weights plus their float64 JSON copy (at
     least 17 characters a number)."""
-    from pinstt.tube.params import net_params, state_arrays
+    from pinstt.certify.params import net_params, state_arrays
 
     count = sum(int(a.size) for a in state_arrays(net_params(net)).values())
     return (4 + 17) * count + 4 * 1024
@@ -135,9 +137,9 @@ def run(args: argparse.Namespace) -> int:
 def _export_controller(args: argparse.Namespace, net, case, spec, good: dict,  # noqa: ANN001
                        metadata: dict, probe: np.ndarray, tol: float, cells: int):
     """Write the C controller of the certified tube (pinstt.ccode.export)."""
-    from pinstt.artifacts import FORMAT_VERSIONS
     from pinstt.ccode.export import case_controller, export_c
-    from pinstt.tube.params import net_params
+    from pinstt.certify.params import net_params
+    from pinstt.files.artifacts import FORMAT_VERSIONS
 
     plant, controller = case_controller(case, spec)
     provenance = {k: metadata[k] for k in ("spec_sha256", "case_sha256", "case_path",

@@ -32,7 +32,7 @@ def check_known_format(meta: Any, path: Path) -> dict[str, Any]:
     The kind is read from the record itself (a ``.json`` file may be a certificate or a
     simulation summary), so any artifact pinstt writes can be inspected.
     """
-    from pinstt.artifacts import FORMAT_VERSIONS, check_meta
+    from pinstt.files.artifacts import FORMAT_VERSIONS, check_meta
 
     if not isinstance(meta, dict) or "format_version" not in meta:
         raise ArtifactError(f"{path}: not a pinstt artifact (no provenance metadata)")
@@ -56,7 +56,7 @@ def read_any_meta(path: Path, *, check: bool = True) -> dict[str, Any]:
 
 def _read_raw_meta(path: Path) -> Any:
     """The provenance record stored in ``path``, unchecked (read once, within the caps)."""
-    from pinstt.inputs import ARTIFACT_LIMIT, LOG_LIMIT, load_npz, read_input, text_of
+    from pinstt.files.inputs import ARTIFACT_LIMIT, LOG_LIMIT, load_npz, read_input, text_of
 
     suffix = path.suffix
     if suffix not in (".npz", ".pt", ".json", ".onnx", ".mcap"):
@@ -74,7 +74,7 @@ def _read_raw_meta(path: Path) -> Any:
             return json.loads(torch.load(io.BytesIO(data), map_location="cpu",
                                          weights_only=True)["meta_json"])
         if suffix == ".json":
-            from pinstt.inputs import strip_bom
+            from pinstt.files.inputs import strip_bom
 
             return json.loads(strip_bom(data.decode("utf-8")))["meta"]
         if suffix == ".onnx":
@@ -98,7 +98,7 @@ def _onnx_props(data: bytes) -> dict[str, str]:
 
 def _recorded(meta: dict[str, Any], path: Path) -> list[tuple[str, str, str]]:
     """(name, path, sha256) of every input ``meta`` records; a malformed record is refused."""
-    from pinstt.artifacts import recorded_inputs
+    from pinstt.files.artifacts import recorded_inputs
 
     return [(str(name), v["path"], v["sha256"]) for name, v in recorded_inputs(meta, path).items()]
 
@@ -124,7 +124,7 @@ def chain(path: Path, depth: int = 0, seen: set[str] | None = None,
           named: list[Path] | None = None) -> list[dict[str, Any]]:
     """This artifact's metadata, then each input's, recursively (spec and settings are leaves);
     an input is opened only when it lies in ``named`` (files or folders the user named)."""
-    from pinstt.artifacts import sha256_file
+    from pinstt.files.artifacts import sha256_file
 
     seen = set() if seen is None else seen
     named = [] if named is None else named
@@ -166,7 +166,7 @@ def _failed_text(failed: Any) -> str:
 
 def verdicts(rows: list[dict[str, Any]]) -> list[str]:
     """The certificate's verdicts met along the chain: tube certified?, tracking proven?"""
-    from pinstt.inputs import JSON_LIMIT, read_input
+    from pinstt.files.inputs import JSON_LIMIT, read_input
 
     out = []
     for row in rows:
@@ -194,7 +194,7 @@ def verdicts(rows: list[dict[str, Any]]) -> list[str]:
                            " (as recorded in the file, not re-derived; 'pinstt export' "
                            "re-derives it)")
                 if tr.get("proven") is True and isinstance(tr.get("start_set"), dict):
-                    from pinstt.control.tracking import start_set_line
+                    from pinstt.certify.tracking import start_set_line
 
                     out.append(f"{path}: {start_set_line(tr['start_set'])[:400]}")
         except (ArtifactError, ValueError, KeyError, TypeError, RecursionError):
@@ -226,7 +226,7 @@ def short(value: Any, width: int = 90) -> str:
 def _certificate_lines(path: Path) -> list[str]:
     """The certificate's table of checks (as verify printed it), read within the caps."""
     from pinstt.commands.tables import check_table
-    from pinstt.inputs import JSON_LIMIT, read_input
+    from pinstt.files.inputs import JSON_LIMIT, read_input
 
     try:
         cert = json.loads(read_input(path, "certificate", limit=JSON_LIMIT))
@@ -237,7 +237,7 @@ def _certificate_lines(path: Path) -> list[str]:
 
 def _onnx_lines(path: Path) -> list[str]:
     """The model's inputs and outputs with their shapes."""
-    from pinstt.inputs import read_input
+    from pinstt.files.inputs import read_input
 
     try:
         import onnx
@@ -259,9 +259,10 @@ def _onnx_lines(path: Path) -> list[str]:
 def custody_verdict(path: Path, case: Path | None) -> tuple[str, Exception | None]:
     """The custody verdict of a verified.onnx, in one line, and the refusal if it failed:
     re-derived for ``case`` (:func:`check_onnx`), else only what needs no case."""
+    from pinstt.certify.custody import check_onnx, check_onnx_alone
+    from pinstt.pipeline.preflight import load_case_and_spec
     from pinstt.errors import PinsttError
-    from pinstt.inputs import read_input
-    from pinstt.tube.custody import check_onnx, check_onnx_alone
+    from pinstt.files.inputs import read_input
 
     try:
         data = read_input(path, "artifact")
@@ -277,7 +278,7 @@ def custody_verdict(path: Path, case: Path | None) -> tuple[str, Exception | Non
             return (f"{path}: custody: consistent (its graph is the export of the weights it "
                     "carries), NOT re-derived: the certificate and the tracking verdict above "
                     "are as recorded; pass --case specs/<case>.yaml to re-derive them", None)
-        custody = check_onnx(path, data, metadata, case)
+        custody = check_onnx(path, data, metadata, case, load_case_and_spec)
     except PinsttError as exc:
         return f"{path}: custody: REFUSED (tampered, or not certified for this case): {exc}", exc
     return (f"{path}: custody: CERTIFIED for {custody.case_path} (re-derived: tube certified, "

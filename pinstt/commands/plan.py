@@ -6,11 +6,11 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from pinstt.artifacts import make_meta
 from pinstt.commands.common import (add_case_argument, add_output_argument, case_files,
-                                    case_inputs, conventional_output, load_case_and_spec,
-                                    stage_outputs)
+                                    case_inputs, conventional_output, stage_outputs)
 from pinstt.errors import ConfigError, InfeasibleError, PinsttError, PlanNotFoundError
+from pinstt.files.artifacts import make_meta
+from pinstt.pipeline.preflight import load_case_and_spec
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     outputs = stage_outputs({"plan": args.output, "log": log_path}, case_files(case))
     inputs = case_inputs(case)
     from pinstt.plan.search import planned_tries
-    from pinstt.progress import Progress
+    from pinstt.util.progress import Progress
 
     tries = planned_tries(spec, case, overrides)
     # a line per solve in a log (every=0), a bar over the segment counts on a terminal

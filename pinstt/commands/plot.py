@@ -14,9 +14,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pinstt.artifacts import check_meta
     from pinstt.errors import ArtifactError, OutputError
-    from pinstt.outputs import OutputSet
+    from pinstt.files.artifacts import check_meta
+    from pinstt.files.outputs import OutputSet
     from pinstt.sim.mcap_log import read_metadata
     from pinstt.sim.plot import FIGURES, plot_run
 

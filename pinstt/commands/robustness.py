@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pinstt.errors import TrajectoryError
-from pinstt.inputs import TRAJECTORY_LIMIT, read_npz, read_text
+from pinstt.files.inputs import TRAJECTORY_LIMIT, read_npz, read_text
 from pinstt.stl import ir
 from pinstt.stl.parser import parse_file
 from pinstt.stl.semantics import robustness

@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pinstt.artifacts import make_meta
+from pinstt.certify.collocation import make_collocation, write_collocation
 from pinstt.commands.common import (add_case_argument, add_output_argument, case_files,
-                                    case_inputs, conventional_output, load_case_and_spec,
-                                    stage_outputs, write_stage_log)
-from pinstt.tube.collocation import make_collocation, write_collocation
+                                    case_inputs, conventional_output, stage_outputs,
+                                    write_stage_log)
+from pinstt.files.artifacts import make_meta
+from pinstt.pipeline.preflight import load_case_and_spec
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 
 from pinstt.commands.common import (add_case_argument, case_files, conventional_output,
-                                    load_case_and_spec, stage_outputs)
+                                    stage_outputs)
 from pinstt.errors import ConfigError, GuaranteeViolation
-from pinstt.preflight import MAX_ROLLOUTS, MAX_SIM_STEPS
+from pinstt.pipeline.preflight import MAX_ROLLOUTS, MAX_SIM_STEPS, load_case_and_spec
 from pinstt.stl.semantics import robustness
+from pinstt.systems.settings import system_settings
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,21 +44,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "labelled UNCERTIFIED)")
 
 
-def system_settings(case, spec) -> dict:  # noqa: ANN001 - CaseConfig, Spec
-    """The ``system:`` keys the plant models read, with ``dim`` taken from the spec."""
-    system = dict(case.system)
-    system.pop("disturbance_bound", None)
-    system.pop("mass_ratio", None)
-    system.pop("workspace", None)
-    if system["model"] == "franka":
-        return {k: v for k, v in system.items() if k in (
-            "model", "initial_state", "initial_joints", "substeps", "integrator", "armature",
-            "torque_limit", "velocity_limit")}
-    if system["model"] == "multi_agent":  # a flat initial_state needs the agent count
-        system.setdefault("agents", spec.layout.n_agents)
-    system.setdefault("dim", spec.layout.agent_dim if system["model"] == "multi_agent" else spec.layout.dim)
-    return system
-
 
 def log_bytes(horizon: float, dt: float, rollouts: int, dim: int) -> int:
     """A floor on the simulation log's size: per step, a few compressed numbers per component
@@ -67,9 +53,9 @@ def log_bytes(horizon: float, dt: float, rollouts: int, dim: int) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pinstt.deploy.model import TubeModel
     from pinstt.sim.closed_loop import write_simulation_log
     from pinstt.sim.scenario import run_scenario
-    from pinstt.tube.model import TubeModel
 
     args.output = conventional_output(args, f"artifacts/<case>/sim/{args.scenario}.mcap")
 
@@ -102,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     def rho(traj: np.ndarray, step: float) -> float:
         return float(robustness(spec, np.asarray(traj), step))
 
-    from pinstt.progress import Progress
+    from pinstt.util.progress import Progress
 
     loop, build = None, None
     if args.controller == "c":
@@ -169,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
 
 def format_summary(mcap_path: Path, scenario: str, s: dict) -> str:
     """A few lines a person reads: tube, input bound, task, timing (the JSON has the rest)."""
-    from pinstt.progress import plural
+    from pinstt.util.progress import plural
 
     stl, tube, inp, fun = s["stl"], s["tube"], s["input"], s["funnel"]
     step = s["timing"].get("single_rollout_step_us") or {}

@@ -18,8 +18,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Collect every variant's row (a failed or missing variant is a row too) and report them."""
-    from pinstt.outputs import atomic_path
-    from pinstt.sweep import SWEEP_ROOT, load_sweep, to_text, to_tsv, variant_row
+    from pinstt.files.outputs import atomic_path
+    from pinstt.pipeline.sweep import SWEEP_ROOT, load_sweep, to_text, to_tsv, variant_row
 
     outputs = stage_outputs({"table": args.output}, {"sweep file": args.sweep})
     sweep = load_sweep(args.sweep)

@@ -8,17 +8,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from pinstt.artifacts import make_meta
+from pinstt.case.config import CaseConfig
+from pinstt.certify.collocation import Collocation, read_collocation
 from pinstt.commands.common import (add_case_argument, add_output_argument, case_files,
-                                    case_inputs, check_upstream, conventional_output,
-                                    load_case_and_spec, stage_outputs)
-from pinstt.config import CaseConfig
+                                    case_inputs, conventional_output, stage_outputs)
 from pinstt.errors import ArtifactError, InfeasibleError, NoTubeFoundError
-from pinstt.progress import plural
+from pinstt.files.artifacts import check_upstream, make_meta
+from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.stl.ir import Spec
-from pinstt.tube.collocation import Collocation, read_collocation
 from pinstt.tube.store import save_tube
 from pinstt.tube.train import TrainReport, train
+from pinstt.util.progress import plural
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

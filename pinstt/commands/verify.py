@@ -6,17 +6,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from pinstt.artifacts import make_meta, sha256_file, write_json
+from pinstt.certify.certificate import build_certificate
+from pinstt.certify.checks import watch_checks
+from pinstt.certify.verify import Verification, verify_tube
 from pinstt.commands.common import (add_case_argument, add_output_argument, case_files,
-                                    case_inputs, check_upstream, conventional_output,
-                                    load_case_and_spec, stage_outputs)
+                                    case_inputs, conventional_output, stage_outputs)
 from pinstt.commands.tables import check_table
 from pinstt.errors import CertificateError
-from pinstt.progress import Progress
-from pinstt.tube.checks import watch_checks
-from pinstt.tube.certificate import build_certificate
+from pinstt.files.artifacts import check_upstream, make_meta, sha256_file, write_json
+from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.tube.store import load_tube
-from pinstt.tube.verify import Verification, verify_tube
+from pinstt.util.progress import Progress
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,7 +48,7 @@ def tracking_line(v: Verification) -> str:
     if v.tracking_proven:
         a_r = v.tracking.get("a_r_bar_proven")
         extra = f"; proven |dv_r/dt| <= {max(a_r):.4g}" if a_r else ""
-        from pinstt.control.tracking import start_set_line
+        from pinstt.certify.tracking import start_set_line
 
         return (f"tracking: PROVEN ({law} law, dt = {v.tracking.get('dt')} s, model class "
                 f"wbar = {v.tracking.get('w_bar')}, mass ratio {v.tracking.get('mass_ratio')}{extra})"

@@ -1,1 +1,1 @@
-"""Controller: bounded transformations Psi, the two-stage law, feasibility conditions."""
+"""Controller: the two-stage law, its feasibility checks, the interface of the loop (loop.py)."""

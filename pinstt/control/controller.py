@@ -24,16 +24,16 @@ from typing import Any
 
 import numpy as np
 
+from pinstt.certify.psi import Psi, make_psi
 from pinstt.control import params
-from pinstt.control.psi import Psi, make_psi
 from pinstt.errors import ConfigError
-from pinstt.systems.base import ControlOutput, Measurement, TubeSample
+from pinstt.control.loop import ControlOutput, Measurement, TubeSample
 
 #: How K agents read a single (joint) tube radius r: ``shared`` gives every agent radius r
 #: (the paper's per-agent reading); ``joint_inner`` gives r / sqrt(K), so that every agent inside
 #: its ball puts the whole signal inside the joint ball B(c, r) of the verified tube. Both Stage I
 #: laws steer into that radius, and the tracking proof bounds them with it
-#: (pinstt.control.tracking.AGENT_RADII).
+#: (pinstt.certify.tracking.AGENT_RADII).
 AGENT_RADIUS_MODES = ("shared", "joint_inner")
 #: Stage I laws: the paper's (eqn:bdvelcon_ball) and the feedforward law the tracking proof favours
 STAGE1_LAWS = ("feedforward", "paper")

@@ -17,7 +17,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from pinstt.control.psi import Psi
+from pinstt.certify.psi import Psi
 from pinstt.errors import ConfigError
 
 ArrayLike = float | Sequence[float] | np.ndarray

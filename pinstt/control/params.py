@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from pinstt.errors import ConfigError
-from pinstt.suggest import did_you_mean
+from pinstt.util.suggest import did_you_mean
 
 _MISSING = object()
 

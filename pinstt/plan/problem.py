@@ -8,15 +8,15 @@ from typing import Any
 
 import numpy as np
 
-from pinstt.config import CaseConfig
+from pinstt.case.config import CaseConfig
 from pinstt.errors import ConfigError
 from pinstt.plan.geometry import shape_extent, shape_size
 from pinstt.stl import ir
 
 
 def initial_point(spec: ir.Spec, case: CaseConfig) -> np.ndarray:
-    """The declared x0 as a flat (dim,) array (the tube's start state, pinstt.tube.task)."""
-    from pinstt.tube.task import initial_state
+    """The declared x0 as a flat (dim,) array (the tube's start state, pinstt.certify.task)."""
+    from pinstt.certify.task import initial_state
 
     return initial_state(spec, case)
 
@@ -72,7 +72,7 @@ def acceleration_limits(spec: ir.Spec, case: CaseConfig,
                       "system.acceleration_limit", case)
     if case.controller.get("law", "feedforward") != "feedforward":
         return amax
-    from pinstt.control.psi import make_psi
+    from pinstt.certify.psi import make_psi
 
     ratio = np.atleast_1d(np.asarray(case.system.get("mass_ratio", 1.0), dtype=float))
     m_hi = max(1.0, float(np.max(ratio)))

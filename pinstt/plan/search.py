@@ -19,20 +19,20 @@ from typing import Any, Callable
 
 import numpy as np
 
-from pinstt.config import CaseConfig
+from pinstt.case.config import CaseConfig
+from pinstt.certify.reach import reach_upper_bound
 from pinstt.errors import InfeasibleError, PlanNotFoundError
 from pinstt.plan import timing
 from pinstt.plan.encoding import Encoding, Problem, count
 from pinstt.plan.geometry import Atoms
 from pinstt.plan.nnf import to_nnf
 from pinstt.plan.problem import (PLAN_ACCEL_SHARE, SMOOTH_ACCEL_SHARE, acceleration_limits,
-                                 check_step, default_floor, flat_limit,
-                                 initial_point, speed_limits, workspace_box)
+                                 check_step, default_floor, flat_limit, initial_point,
+                                 speed_limits, workspace_box)
 from pinstt.plan.settings import DEFAULT_SEGMENTS, plan_settings
 from pinstt.plan.spline import SplineEncoding, piece_counts, spline_peaks, spline_sample
 from pinstt.stl import ir
 from pinstt.stl.semantics import robustness
-from pinstt.tube.reach import reach_upper_bound
 
 #: the lower floor (a fraction of the default or declared one) tried at the largest counts
 LOW_FLOOR = 0.25
@@ -162,7 +162,7 @@ def check_smooth(spec: ir.Spec, P: np.ndarray, piece: float,
 def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, dt: float) -> None:
     """Raise InfeasibleError (a proof) when no signal within the robot's velocity limit can
     satisfy the task: each agent's speed is at most the 2-norm of its per-axis limits, so it
-    stays within that speed times t of x0 (:mod:`pinstt.tube.reach`)."""
+    stays within that speed times t of x0 (:mod:`pinstt.certify.reach`)."""
     if case.system["model"] == "franka":  # its velocity limit is in joint space, not the signal's
         return
     layout = spec.layout

@@ -6,7 +6,7 @@ from typing import Any
 
 import jsonschema
 
-from pinstt.config import CaseConfig
+from pinstt.case.config import CaseConfig
 from pinstt.errors import ConfigError
 
 _POS = {"type": "number", "exclusiveMinimum": 0}

@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from pinstt.artifacts import atomic_path, check_meta
 from pinstt.errors import ArtifactError
-from pinstt.inputs import number_of, read_npz, text_of
+from pinstt.files.artifacts import atomic_path, check_meta
+from pinstt.files.inputs import number_of, read_npz, text_of
 from pinstt.plan.search import PlanResult
 
 
@@ -46,7 +46,7 @@ def write_no_plan(path: str | Path, reason: str, meta: dict[str, Any]) -> None:
 
 
 def _arrays(path: str | Path) -> dict[str, np.ndarray]:
-    """The arrays of ``plan.npz``, read within the caps of :mod:`pinstt.inputs`."""
+    """The arrays of ``plan.npz``, read within the caps of :mod:`pinstt.files.inputs`."""
     _, data = read_npz(path, "pinstt plan file", missing="; run 'pinstt plan' first",
                        hint="; rerun 'pinstt plan'")
     return data

@@ -17,12 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from pinstt.artifacts import make_meta, write_json
 from pinstt.errors import ConfigError, TrajectoryError
+from pinstt.files.artifacts import make_meta, write_json
 from pinstt.sim.mcap_log import (McapLog, scene_cube, scene_cylinder, scene_entity,
                                  scene_line_strip, scene_sphere)
 from pinstt.sim.regions import region_primitives
-from pinstt.systems.base import Controller, Plant, TubeSample
+from pinstt.control.loop import Controller, Plant, TubeSample
 
 #: ``robustness_fn(trajectory (T, m), dt) -> rho``: the STL robustness of one rollout.
 RobustnessFn = Callable[[np.ndarray, float], float]

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from pinstt.systems.base import TubeSample
+from pinstt.control.loop import TubeSample
 
 #: interior check times per control step of `pinstt simulate` (its --substeps default)
 SUBSTEPS = 8

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from pinstt.progress import plural
+from pinstt.util.progress import plural
 
 
 def _per_axis(value: Any, dim: int) -> np.ndarray:
@@ -30,7 +30,7 @@ def _per_axis(value: Any, dim: int) -> np.ndarray:
 def coverage(system: Mapping[str, Any], scenario: Mapping[str, Any], dt: float,
              certified_dt: float, dim: int) -> list[str]:
     """Why a scenario lies outside the certified model class (empty when it is covered)."""
-    from pinstt.control.tracking import mass_ratio_range
+    from pinstt.certify.tracking import mass_ratio_range
 
     reasons = []
     declared = _per_axis(system.get("disturbance_bound", 0.0), dim)

@@ -8,8 +8,8 @@ line strips for trajectories).
 Atomic and robust: the log is written to a temporary file beside the target. A normal close
 renames it onto the target; an exception or KeyboardInterrupt inside the ``with`` block still
 finishes the MCAP (a valid, indexed file) and keeps it as ``<stem>.interrupted.mcap``, never at
-the target path. Written as one output of a stage (:class:`pinstt.outputs.OutputSet`), the log
-lands with the stage's other outputs, and an interrupted one is removed with them.
+the target path. Written as one output of a stage (:class:`pinstt.files.outputs.OutputSet`), the
+log lands with the stage's other outputs, and an interrupted one is removed with them.
 
 Example::
 
@@ -34,7 +34,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from pinstt import __version__
-from pinstt.outputs import WRITE_ERRNOS, land, output_error, stage_temp, unstage, write_step
+from pinstt.files.outputs import WRITE_ERRNOS, land, output_error, stage_temp, unstage, write_step
 
 #: Name of the MCAP metadata record holding the caller's metadata dict (as JSON).
 METADATA_NAME = "pinstt"
@@ -377,7 +377,7 @@ class McapLog:
 
 def _log_bytes(path: str | os.PathLike[str], data: bytes | None) -> io.BytesIO:
     """The log ``path`` as a stream: ``data`` when given, else one capped read of the file."""
-    from pinstt.inputs import LOG_LIMIT, read_input
+    from pinstt.files.inputs import LOG_LIMIT, read_input
 
     return io.BytesIO(read_input(path, "MCAP log", limit=LOG_LIMIT) if data is None else data)
 

@@ -24,8 +24,8 @@ from matplotlib.patches import Circle, Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
-from pinstt.artifacts import atomic_path
 from pinstt.errors import ArtifactError
+from pinstt.files.artifacts import atomic_path
 from pinstt.sim.mcap_log import read_metadata, read_topics
 from pinstt.sim.regions import ROLE_COLORS, ROLE_LABELS, role_name
 
@@ -91,7 +91,7 @@ class RunLog:
     def __init__(self, path: str | os.PathLike[str]) -> None:
         """Read ``path`` (an MCAP written by ``write_simulation_log``) once; refuse a log whose
         metadata or messages are not what that writes (shapes, counts, finite numbers)."""
-        from pinstt.inputs import LOG_LIMIT, read_input
+        from pinstt.files.inputs import LOG_LIMIT, read_input
 
         data = read_input(path, "log", limit=LOG_LIMIT)
         try:

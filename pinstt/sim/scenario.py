@@ -22,7 +22,7 @@ from pinstt.control.controller import TwoStageController
 from pinstt.control.feasibility import check_input, check_velocity
 from pinstt.errors import ConfigError
 from pinstt.sim.closed_loop import RobustnessFn, SimulationResult, simulate
-from pinstt.systems.base import Plant
+from pinstt.control.loop import Plant
 from pinstt.systems.double_integrator import DoubleIntegrator
 
 #: ``system.model`` -> module providing ``from_config(system_cfg, scenario_cfg) -> Plant``.
@@ -52,8 +52,8 @@ def make_plant(system_cfg: Mapping[str, Any], scenario_cfg: Mapping[str, Any] | 
 def controller_for_case(case: Any, scenario: str | None = None) -> Any:
     """The case's two-stage controller with its plant's limits (``case``: a loaded CaseConfig).
 
-    Call it with a :class:`~pinstt.systems.base.TubeSample` and a
-    :class:`~pinstt.systems.base.Measurement`; it returns the input within the input limit."""
+    Call it with a :class:`~pinstt.control.loop.TubeSample` and a
+    :class:`~pinstt.control.loop.Measurement`; it returns the input within the input limit."""
     scenario_cfg = case.scenarios.get(scenario) if scenario else None
     return make_plant(case.system, scenario_cfg).make_controller(case.controller)
 

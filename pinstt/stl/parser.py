@@ -84,7 +84,7 @@ def decode_source(data: bytes, filename: str) -> str:
 
 def parse_file(path: str | Path) -> ir.Spec:
     """Read and parse a `.stl` file (a regular file of at most ``TEXT_LIMIT`` bytes)."""
-    from pinstt.inputs import TEXT_LIMIT, read_input, strip_bom
+    from pinstt.files.inputs import TEXT_LIMIT, read_input, strip_bom
 
     data = read_input(path, "spec file", limit=TEXT_LIMIT, error=SpecError)
     return parse(strip_bom(decode_source(data, str(path))), filename=str(path))

@@ -3,7 +3,7 @@
 Every bound holds for any signal that satisfies the task, and so for the centre of any tube that
 does (the whole ball must lie in a region, so the centre travels at least as far as the
 signal). Only what the formula forces is read: conjuncts (after the simplification of
-:func:`pinstt.tube.goals.training_goals`), ``G`` and ``F`` of region predicates:
+:func:`pinstt.stl.goals.training_goals`), ``G`` and ``F`` of region predicates:
 
 * ``F[a,b] A`` (or ``phi U[a,b] A``) from x0: the distance from x0 to A within ``b`` s (plus
   enclosing offsets);
@@ -143,7 +143,7 @@ def _conjuncts(f: ir.Formula) -> tuple[ir.Formula, ...]:
 
 def speed_needs(spec: ir.Spec, x0: np.ndarray) -> list[SpeedNeed]:
     """Every lower bound above, largest speed first."""
-    from pinstt.tube.goals import training_goals
+    from pinstt.stl.goals import training_goals
 
     layout = spec.layout
     dim = layout.agent_dim

@@ -1,1 +1,1 @@
-"""Plants: the Plant protocol, double integrator, multi-agent (and the arm in franka.py)."""
+"""Plants: double integrator, multi-agent, the arm (franka.py); their protocol: control/loop.py."""

@@ -15,7 +15,7 @@ import numpy as np
 from pinstt.control import params
 from pinstt.control.controller import TwoStageController, controller_from_config
 from pinstt.errors import ConfigError
-from pinstt.systems.base import Measurement, TubeSample
+from pinstt.control.loop import Measurement, TubeSample
 from pinstt.systems.disturbance import Disturbance, disturbance_from_config
 
 #: ``system:`` keys read here; ``disturbance_bound`` is the scenarios' default bound (and the

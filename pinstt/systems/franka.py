@@ -23,7 +23,7 @@ import numpy as np
 
 from pinstt.control import params
 from pinstt.errors import ConfigError
-from pinstt.systems.base import Measurement, TubeSample
+from pinstt.control.loop import Measurement, TubeSample
 from pinstt.systems.disturbance import DISTURBANCE_KEYS, Disturbance, disturbance_from_config
 
 N_JOINTS = 7

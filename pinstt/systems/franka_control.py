@@ -20,12 +20,12 @@ from typing import Any
 
 import numpy as np
 
+from pinstt.certify.psi import Psi, make_psi
 from pinstt.control import params
 from pinstt.control.controller import Funnel, funnel_input, reference_velocity
 from pinstt.control.feasibility import Check
-from pinstt.control.psi import Psi, make_psi
 from pinstt.errors import ConfigError
-from pinstt.systems.base import ControlOutput, Measurement, TubeSample
+from pinstt.control.loop import ControlOutput, Measurement, TubeSample
 
 N_JOINTS = 7
 

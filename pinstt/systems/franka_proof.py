@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from pinstt.certify.checks import CheckResult
 from pinstt.errors import ConfigError
-from pinstt.tube.checks import CheckResult
 
 PART = "tracking"
 N_JOINTS = 7
@@ -113,9 +113,8 @@ def arm_tracking(case: Any, params: Any, x0: np.ndarray, c0: np.ndarray, r0: flo
                  f32_errors: tuple[float, float], splits: Any = CERT_SPLITS
                  ) -> tuple[list[CheckResult], dict[str, Any]]:
     """The arm's tracking checks and summary, for the tube ``params`` of ``case``."""
-    from pinstt.systems import franka
-    from pinstt.systems import franka_bounds as fb
-    from pinstt.tube.curvature import curvature_bounds
+    from pinstt.certify.curvature import curvature_bounds
+    from pinstt.systems import franka, franka_bounds as fb
 
     system, where = case.system, case.path
     m_lo, m_hi = payload_range(system, where)

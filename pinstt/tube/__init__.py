@@ -1,1 +1,1 @@
-"""Tube synthesis: network, collocation, tube robustness, training, verification, export."""
+"""Tube synthesis: the torch network, training, warm start, tube.npz (proofs: pinstt.certify)."""

@@ -8,14 +8,14 @@ from typing import Any
 
 import numpy as np
 
-from pinstt.config import CaseConfig
+from pinstt.case.config import CaseConfig
+from pinstt.certify.bounds import evaluate, net_params
+from pinstt.certify.task import initial_state
 from pinstt.stl import ir
+from pinstt.stl.goals import training_goals
 from pinstt.stl.printer import format_formula
 from pinstt.stl.speed_need import SpeedNeed, speed_needs
 from pinstt.stl.tube_bounds import tube_robustness_signal
-from pinstt.tube.bounds import evaluate, net_params
-from pinstt.tube.goals import training_goals
-from pinstt.tube.task import initial_state
 
 
 @dataclass(frozen=True)
@@ -90,7 +90,7 @@ def speed_explanations(spec: ir.Spec, case: CaseConfig, speed_limit: float) -> l
 def _robot_note(need: SpeedNeed, case: CaseConfig, spec: ir.Spec) -> str:
     """What bounds L_c: the robot's velocity limit (the 2-norm of one agent's per-axis limits),
     and the funnel, for the tracking proof."""
-    from pinstt.config import per_axis
+    from pinstt.case.config import per_axis
 
     limit = case.system.get("velocity_limit")
     if limit is None:
@@ -101,7 +101,7 @@ def _robot_note(need: SpeedNeed, case: CaseConfig, spec: ir.Spec) -> str:
     if need.speed > robot:
         return (f"(but even the robot's velocity limit, {robot:.3g} m/s over its axes, cannot "
                 f"reach {need.speed:.3g} m/s: raise system.velocity_limit)")
-    from pinstt.settings_file import read_yaml
+    from pinstt.files.settings import read_yaml
 
     raw = read_yaml(case.path)
     stated = isinstance(raw, dict) and "L_c" in ((raw.get("tube") or {}))

@@ -23,7 +23,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from pinstt.tube.params import ACTIVATIONS, NetParams, params_from_state
+from pinstt.certify.params import ACTIVATIONS, NetParams, params_from_state
 
 
 def activation_curvature(name: str, z: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
@@ -98,7 +98,7 @@ class TubeNet(nn.Module):
     @classmethod
     def from_params(cls, p: NetParams) -> "TubeNet":
         """A float64 network holding exactly the weights ``p`` (e.g. to train on from them)."""
-        from pinstt.tube.params import architecture, state_arrays
+        from pinstt.certify.params import architecture, state_arrays
 
         net = cls.from_architecture(architecture(p)).double()
         net.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in state_arrays(p).items()})

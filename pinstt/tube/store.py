@@ -3,7 +3,7 @@
 The stages after training (verify, export, inspect) read it with numpy alone, so they never
 import torch (about 2 s of start-up per stage). An artifact is data, never code: it is loaded
 with ``allow_pickle=False``. Layout: ``meta`` and ``architecture`` (JSON strings) and one
-float64 array ``w/<name>`` per entry of ``TubeNet.state_dict()`` (:mod:`pinstt.tube.params`).
+float64 array ``w/<name>`` per entry of ``TubeNet.state_dict()`` (:mod:`pinstt.certify.params`).
 Format version 1 was a torch file (``tube.pt``); it is refused by name.
 """
 
@@ -17,10 +17,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pinstt.artifacts import atomic_path, check_meta
+from pinstt.certify.params import (NetParams, architecture, net_params, params_from_state,
+                                   state_arrays)
 from pinstt.errors import ArtifactError
-from pinstt.inputs import load_npz, read_input, text_of
-from pinstt.tube.params import NetParams, architecture, net_params, params_from_state, state_arrays
+from pinstt.files.artifacts import atomic_path, check_meta
+from pinstt.files.inputs import load_npz, read_input, text_of
 
 if TYPE_CHECKING:
     from pinstt.tube.network import TubeNet
@@ -52,7 +53,7 @@ def _check_archive(path: Path, data: bytes) -> None:
         return
     if any(n.endswith("data.pkl") for n in names):  # what torch.save writes
         from pinstt import __version__
-        from pinstt.artifacts import FORMAT_VERSIONS
+        from pinstt.files.artifacts import FORMAT_VERSIONS
 
         raise ArtifactError(f"{path}: a torch file, as tube format version 1 (tube.pt) was; "
                             f"this pinstt {__version__} reads tube format version "

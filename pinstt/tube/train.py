@@ -6,8 +6,8 @@ the margin eta_hat = -L eps), L3 ``||dc/dt|| <= L_c``, L4 ``|dr/dt| <= L_r`` (an
 derivatives), and the start condition ``||x0 - c(0)|| <= r(0) - margin``. Early epochs use a
 smooth (log-sum-exp) robustness whose temperature decays to zero, so every part of the task
 pulls on the tube; training stops as soon as every hinge of the exact loss is zero. Then the
-verifier's own checks run on the tube (:mod:`pinstt.tube.certify`); while one falls short, its
-target is raised by the shortfall and training goes on (:func:`_certify`). A task is
+verifier's own checks run on the tube (:mod:`pinstt.tube.trainer_checks`); while one falls
+short, its target is raised by the shortfall and training goes on (:func:`_certify`). A task is
 declared infeasible (InfeasibleError, exit 3) only with a proof, the reachability bound checked
 before training; a loss that stalls above zero is "no tube found" (NoTubeFoundError, exit 7),
 with each remaining term, the target it was held to and the settings to change.
@@ -24,22 +24,22 @@ from typing import Any
 import numpy as np
 import torch
 
-from pinstt.config import CaseConfig
-from pinstt.derived import schedule
+from pinstt.case.config import CaseConfig
+from pinstt.case.defaults import schedule
+from pinstt.certify.checks import _finite
+from pinstt.certify.collocation import Collocation, unit_sphere
+from pinstt.certify.reach import reach_upper_bound
+from pinstt.certify.task import initial_state, theorem_lipschitz  # noqa: F401 - re-exported
 from pinstt.errors import ConfigError, InfeasibleError, NoTubeFoundError
-from pinstt.progress import Progress
 from pinstt.stl import ir
 from pinstt.stl.backend import TorchOps
+from pinstt.stl.goals import training_goals
 from pinstt.stl.semantics import robustness
 from pinstt.stl.tube_bounds import tube_robustness
-from pinstt.tube.collocation import Collocation, unit_sphere
-from pinstt.tube.goals import training_goals
 from pinstt.tube.network import TubeNet
 from pinstt.tube.optim import Adam, ReduceOnPlateau
-from pinstt.tube.reach import reach_upper_bound
-from pinstt.tube.task import initial_state, theorem_lipschitz  # noqa: F401 - re-exported
-from pinstt.tube.checks import _finite
 from pinstt.tube.soft import SoftTorchOps
+from pinstt.util.progress import Progress
 
 
 
@@ -55,8 +55,8 @@ class TrainReport:
     lipschitz: float
     history: list[dict[str, float]] = field(default_factory=list)
     snapshots: list[dict[str, Any]] = field(default_factory=list)
-    #: the verifier's checks run by training (pinstt.tube.certify): each round, what was short
-    #: and which target moved; whether the tube part ("passed") and tracking part hold
+    #: the verifier's checks run by training (pinstt.tube.trainer_checks): each round, what was
+    #: short and which target moved; whether the tube part ("passed") and tracking part hold
     certification: dict[str, Any] = field(default_factory=dict)
 
 
@@ -96,8 +96,8 @@ def start_fraction(case: CaseConfig, dim: int) -> float:
     """Largest e_x(0) = ||x0 - c(0)|| / r(0) (with 20 % slack) for which the Stage I reference
     velocity keeps the initial velocity error inside the funnel: |v0_i| + Psi(e) vbar_i < p_v,i
     (Theorem 4.1's ``|e_v(0)| < p_v``). 1.0 for models without a velocity-level funnel."""
-    from pinstt.config import per_axis
-    from pinstt.control.psi import make_psi
+    from pinstt.case.config import per_axis
+    from pinstt.certify.psi import make_psi
 
     system, ctrl = case.system, case.controller
     if system["model"] == "franka" or "velocity_limit" not in system:
@@ -325,7 +325,7 @@ class TubeObjective:
         """Hinge on the tracking proof's pointwise quantities on the grid (feedforward law):
         the reference rate |c_i''| + (|r''| + |beta'|) zeta + (|r'| + beta)(beta zeta + gamma_i)/r
         + |gamma_i'| within (1 - rate_margin) of the drift budget the input limit leaves
-        (pinstt.control.design), and the velocity |c_i'| + (|r'| + beta) zeta + gamma_i within
+        (pinstt.certify.design), and the velocity |c_i'| + (|r'| + beta) zeta + gamma_i within
         (1 - rate_margin) of the velocity limit. The verifier proves the same quantities, over
         every time cell: so the term acts on the grid and at the random times too, where it
         takes the worse of the two neighbouring grid points' funnel and caps."""
@@ -362,8 +362,8 @@ def _tracking_target(case: CaseConfig, spec: ir.Spec, t: np.ndarray, keep: float
                      dtype: torch.dtype) -> dict[str, Any] | None:
     """The funnel, beta and the caps of the ``tracking`` term on the grid t (N,); None unless
     the case runs the feedforward law on a point-mass model."""
-    from pinstt.control.design import drift_budget
-    from pinstt.control.tracking import tracking_setup
+    from pinstt.certify.design import drift_budget
+    from pinstt.certify.tracking import tracking_setup
 
     if case.system["model"] == "franka" or case.controller.get("law", "feedforward") != "feedforward":
         return None
@@ -388,7 +388,7 @@ def _start_velocity_target(case: CaseConfig, spec: ir.Spec, dtype: torch.dtype
                            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
     """(v0, beta0 per agent, p_v / 2) for the start-velocity hinge; None unless the case runs
     the feedforward law on a point-mass model."""
-    from pinstt.control.tracking import _axes
+    from pinstt.certify.tracking import _axes
 
     system, ctrl = case.system, case.controller
     if system["model"] == "franka" or ctrl.get("law", "feedforward") != "feedforward":
@@ -408,7 +408,7 @@ def reachability_bound(spec: ir.Spec, case: CaseConfig, coll: Collocation) -> fl
     Any tube that contains x0 at t = 0 and moves within the rate limits contains a signal
     staying in ``B(x0, (L_c + L_r) t)`` (its point nearest x0), and that signal must satisfy
     the task. So if even the best signal of that reach set cannot (upper bound < 0), the task is
-    infeasible at the declared limits, and training need not start (:mod:`pinstt.tube.reach`).
+    infeasible at the declared limits, and training need not start (:mod:`pinstt.certify.reach`).
     """
     rate = float(case.tube["L_c"]) + float(case.tube["L_r"])
     return reach_upper_bound(spec, initial_state(spec, case), rate, coll.t, coll.spacing)
@@ -472,7 +472,7 @@ def network_shape(case: CaseConfig, warm: Any, plan: Any) -> tuple[int | None, i
     best on one layer of features between two)."""
     if warm != "plan" or plan is None:
         return None, None
-    from pinstt.settings_file import read_yaml
+    from pinstt.files.settings import read_yaml
     from pinstt.tube.warm_start import plan_width
 
     stated = read_yaml(case.path).get("tube") or {}
@@ -649,13 +649,13 @@ class _Run:
 
 def _certify(run: _Run, spec: ir.Spec, case: CaseConfig, max_epochs: int, progress: bool,
              stream: Any) -> tuple[TubeNet, str]:
-    """Run the verifier's checks on the trained tube (:mod:`pinstt.tube.certify`); while one
+    """Run the verifier's checks on the trained tube (:mod:`pinstt.tube.trainer_checks`); while one
     falls short, raise its training target by the shortfall and a margin and train on, for at
     most ``training.certify_rounds`` rounds. Returns the tube to write and why training stopped;
     ``run.certification`` records every round and whether the tube part ("passed") and the
     tracking part ("tracking") hold. A tube whose tube part holds but whose tracking part still
     falls short when the rounds run out is returned (verify reports the tracking part)."""
-    from pinstt.tube import certify
+    from pinstt.tube import trainer_checks
 
     rounds = int(case.training["certify_rounds"])
     log: list[dict[str, Any]] = []
@@ -664,8 +664,8 @@ def _certify(run: _Run, spec: ir.Spec, case: CaseConfig, max_epochs: int, progre
     stopped = "the verifier's checks pass"
     for k in range(rounds + 1):
         started = time.perf_counter()
-        verification, short = certify.candidate_checks(run.net, spec, case)
-        tube_ok = verification.passed and not certify.shortfalls(verification, "tube")
+        verification, short = trainer_checks.candidate_checks(run.net, spec, case)
+        tube_ok = verification.passed and not trainer_checks.shortfalls(verification, "tube")
         entry: dict[str, Any] = {"epoch": run.epoch, "tube_part": tube_ok,
                                  "seconds": round(time.perf_counter() - started, 3),
                                  "short": [{"check": s.name, "part": s.check.part,
@@ -676,9 +676,9 @@ def _certify(run: _Run, spec: ir.Spec, case: CaseConfig, max_epochs: int, progre
             run.certification["passed"] = True
             best = {n: v.detach().clone() for n, v in run.net.state_dict().items()}
         if not short:
-            run.certification["tracking"] = True if certify.proof_applies(case) else None
+            run.certification["tracking"] = True if trainer_checks.proof_applies(case) else None
             return run.net, stopped
-        movable = [(s, certify.target_of(s)) for s in short]
+        movable = [(s, trainer_checks.target_of(s)) for s in short]
         movable = [(s, t) for s, t in movable if t is not None]
         if k == rounds or not movable:
             why = (f"training.certify_rounds = {rounds} rounds were used" if movable else
@@ -686,7 +686,8 @@ def _certify(run: _Run, spec: ir.Spec, case: CaseConfig, max_epochs: int, progre
             return _after_rounds(run, best, short, why, progress, stream)
         steps: dict[str, tuple[float, str]] = {}  # per target, the largest step asked
         for s, target in movable:
-            steps[target] = max(steps.get(target, (0.0, "")), (certify.step(s, case), s.name))
+            steps[target] = max(steps.get(target, (0.0, "")),
+                                (trainer_checks.step(s, case), s.name))
         raised = []
         for target, (amount, name) in steps.items():
             before, after = run.objective.move_target(run.net, target, amount)

@@ -53,15 +53,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from pinstt.config import CaseConfig
-from pinstt.derived import COLD_LEARNING_RATE
+from pinstt.case.config import CaseConfig
+from pinstt.case.defaults import COLD_LEARNING_RATE
+from pinstt.certify.collocation import Collocation
 from pinstt.errors import ConfigError
-from pinstt.progress import Progress
 from pinstt.stl import ir
-from pinstt.tube.collocation import Collocation
 from pinstt.tube.network import TubeNet
 from pinstt.tube.optim import Adam, CosineAnnealing
 from pinstt.tube.waypoints import Waypoint, parse_waypoints, resolve_point  # noqa: F401
+from pinstt.util.progress import Progress
 
 DEFAULT_EPOCHS = 3000
 #: epochs of the fit to a plan: a few straight segments at bounded acceleration fit quickly, and
@@ -289,7 +289,7 @@ def warm_start(net: TubeNet, spec: ir.Spec, case: CaseConfig, coll: Collocation,
     least squares (:func:`fit_head`), then at most QUICK_EPOCHS Adam steps. ``done``: asked
     every DONE_EVERY steps whether the fit already is a tube training would accept (every loss
     term zero); the fit stops there, since more of it would only be undone by training."""
-    from pinstt.tube.task import initial_state
+    from pinstt.certify.task import initial_state
 
     start = time.perf_counter()
     settings = setting if setting is not None else case.training["warm_start"]

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from pinstt.config import CaseConfig
+from pinstt.case.config import CaseConfig
 from pinstt.errors import ConfigError
 from pinstt.stl import ir
 

@@ -6,9 +6,9 @@ import functools
 import yaml
 from pathlib import Path
 
-from pinstt.artifacts import FORMAT_VERSIONS
+from pinstt.files.artifacts import FORMAT_VERSIONS
+from pinstt.pipeline.workflow_args import train_arguments
 from pinstt.plan import uses as plan_uses
-from pinstt.workflow_args import train_arguments
 
 
 def settings_path(case):

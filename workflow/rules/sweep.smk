@@ -1,11 +1,11 @@
 # Sweeps: `snakemake --cores 2 sweep` builds every variant of config/sweep.yaml (or the file
 # given by `--config sweep=...`) through the ordinary stage rules, as case sweep/<variant>, and
 # writes one results table. Variants and the table are made by the pinstt CLI
-# (pinstt derive, pinstt sweep-report); the logic is in pinstt/sweep.py.
+# (pinstt derive, pinstt sweep-report); the logic is in pinstt/pipeline/sweep.py.
 
 import functools
 
-from pinstt.sweep import SWEEP_ROOT, load_sweep, overrides
+from pinstt.pipeline.sweep import SWEEP_ROOT, load_sweep, overrides
 
 
 @functools.cache

@@ -6,7 +6,7 @@ properties:
     type: array
     items: {type: string, pattern: "^[A-Za-z0-9_.-]+$"}
   train_args:
-    # only flags that leave the workflow's paths alone (pinstt/workflow_args.py checks each)
+    # only flags that leave the workflow's paths alone (pinstt/pipeline/workflow_args.py checks each)
     type: string
     pattern: "^[A-Za-z0-9 =_-]*$"
   sweep: {type: string}

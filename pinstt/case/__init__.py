@@ -1,0 +1,1 @@
+"""Case settings: the validated settings file, its derived defaults, and derived variants."""

@@ -1,0 +1,1 @@
+"""The trust boundary: every proof, the certificate, custody, the float32 bound; no training."""

@@ -1,0 +1,1 @@
+"""A verified tube at run time: the ONNX model re-checked for its case, the Python controller."""

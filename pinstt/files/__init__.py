@@ -1,0 +1,1 @@
+"""Files in and out: capped reads, atomic writes, versioned artifacts, safe settings parsing."""

@@ -1,0 +1,1 @@
+"""Small helpers every floor may use: progress, did-you-mean, optional extras, held imports."""
