@@ -43,48 +43,36 @@ def test_the_package_keeps_every_contract() -> None:
     assert "0 broken" in result.stdout
 
 
-def test_a_lazy_upward_import_breaks_the_floors(tmp_path: Path) -> None:
-    root = copy_with(tmp_path, "pinstt/stl/ir.py",
-                     "def _upward():\n    from pinstt.commands import cli  # noqa: F401\n")
-    result = lint(root)
+FLOORS = "floors: a package imports only from the floors below it"
+NO_TRAINING = ("the certifier imports no training code (pinstt.tube), not even through another "
+               "module BROKEN")
+NO_TORCH = "no module of the certifier imports torch BROKEN"
+BROKEN = [
+    # a lazy import counts: the language floor reaching up to the command line
+    ("pinstt/stl/ir.py", "def _upward():\n    from pinstt.commands import cli  # noqa: F401\n",
+     [f"{FLOORS} BROKEN", "pinstt.stl.ir -> pinstt.commands.cli"]),
+    # so does a type-only one: the certifier naming the trainer's network
+    ("pinstt/certify/bounds.py", "from typing import TYPE_CHECKING\n\nif TYPE_CHECKING:\n"
+     "    from pinstt.tube.network import TubeNet  # noqa: F401\n",
+     [NO_TRAINING, "pinstt.certify.bounds -> pinstt.tube.network"]),
+    ("pinstt/certify/psi.py", "def _torch():\n    import torch  # noqa: F401\n", [NO_TORCH]),
+    # psi is below tracking (tracking imports it): the way back closes a circle in one package
+    ("pinstt/certify/psi.py",
+     "def _back():\n    from pinstt.certify import tracking  # noqa: F401\n",
+     [f"{FLOORS} KEPT", "No cycles are allowed in pinstt.certify"]),
+    # sim imports systems: an import back is upward and closes a circle of two packages
+    ("pinstt/systems/disturbance.py",
+     "def _back():\n    from pinstt.sim import scenario  # noqa: F401\n",
+     [f"{FLOORS} BROKEN", "No cycles are allowed in pinstt."]),
+]
+
+
+@pytest.mark.parametrize(("module", "code", "said"), BROKEN,
+                         ids=["lazy-upward", "type-checking", "torch", "circle-in-package",
+                              "circle-between-packages"])
+def test_an_injected_import_breaks_its_contract(tmp_path: Path, module: str, code: str,
+                                                said: list[str]) -> None:
+    result = lint(copy_with(tmp_path, module, code))
     assert result.returncode != 0
-    assert "floors: a package imports only from the floors below it BROKEN" in result.stdout
-    assert "pinstt.stl.ir -> pinstt.commands.cli" in result.stdout
-
-
-def test_a_type_checking_import_counts(tmp_path: Path) -> None:
-    root = copy_with(tmp_path, "pinstt/certify/bounds.py",
-                     "from typing import TYPE_CHECKING\n\nif TYPE_CHECKING:\n"
-                     "    from pinstt.tube.network import TubeNet  # noqa: F401\n")
-    result = lint(root)
-    assert result.returncode != 0
-    assert "the certifier imports no training code (pinstt.tube)" in result.stdout
-    assert "pinstt.certify.bounds -> pinstt.tube.network" in result.stdout
-
-
-def test_the_certifier_may_not_import_torch(tmp_path: Path) -> None:
-    root = copy_with(tmp_path, "pinstt/certify/psi.py",
-                     "def _torch():\n    import torch  # noqa: F401\n")
-    result = lint(root)
-    assert result.returncode != 0
-    assert "no module of the certifier imports torch BROKEN" in result.stdout
-
-
-def test_a_circle_inside_one_floor_is_refused(tmp_path: Path) -> None:
-    # psi is below tracking (tracking imports it); the way back closes a circle in pinstt.certify
-    root = copy_with(tmp_path, "pinstt/certify/psi.py",
-                     "def _back():\n    from pinstt.certify import tracking  # noqa: F401\n")
-    result = lint(root)
-    assert result.returncode != 0
-    assert "floors: a package imports only from the floors below it KEPT" in result.stdout
-    assert "No cycles are allowed in pinstt.certify" in result.stdout
-
-
-def test_a_circle_between_packages_is_refused(tmp_path: Path) -> None:
-    # sim imports systems; an import back is upward and closes a circle of two packages
-    root = copy_with(tmp_path, "pinstt/systems/disturbance.py",
-                     "def _back():\n    from pinstt.sim import scenario  # noqa: F401\n")
-    result = lint(root)
-    assert result.returncode != 0
-    assert "floors: a package imports only from the floors below it BROKEN" in result.stdout
-    assert "No cycles are allowed in pinstt." in result.stdout
+    for text in said:
+        assert text in result.stdout, result.stdout
