@@ -32,13 +32,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pinstt.certify.bounds import (_act_range, _affine_iv, _mul_iv, _sig_slope_range, _sigmoid,
-                                   _slope_range, _softplus, net_params)
+from pinstt.certify.bounds import net_params
 from pinstt.certify.params import Network
+from pinstt.intervals.activations import act_range, sig_slope_range, sigmoid, slope_range, softplus
+from pinstt.intervals.interval import affine_iv, mul_iv
+from pinstt.intervals.roundoff import U32, gamma
 
 
 #: float32 unit round-off.
-U = 2.0 ** -24
+U = U32
 #: Modelled onnxruntime accuracy of the elementwise functions: |f_ort(z) - f(z)| <= ABS + REL |f(z)|
 #: (a factor of about 3 above what onnxruntime 1.32's CPU kernels show); every verification
 #: measures it on the inputs it needs (pinstt.certify.kernels).
@@ -50,11 +52,6 @@ FUNC_ACCURACY: dict[str, tuple[float, float]] = {
 }
 #: Relative safety factor on the final bound (float64 round-off of this computation).
 SAFETY = 1.0 + 1e-6
-
-
-def _gamma(n: int) -> float:
-    """Higham's gamma_n for float32."""
-    return n * U / (1.0 - n * U)
 
 
 @dataclass
@@ -96,7 +93,7 @@ def _add(a: _Q, b: _Q, sign: float = 1.0) -> _Q:
 
 def _mul(a: _Q, b: _Q) -> _Q:
     """``a * b`` (elementwise, broadcasting) with one rounding."""
-    lo, hi = _mul_iv(a.lo, a.hi, b.lo, b.hi)
+    lo, hi = mul_iv(a.lo, a.hi, b.lo, b.hi)
     return _round(lo, hi, a.mag * b.e + b.mag * a.e + a.e * b.e)
 
 
@@ -108,7 +105,7 @@ def _affine(x: _Q, w64: np.ndarray, b64: np.ndarray | None) -> _Q:
     dw = np.abs(w32 - w) + 2.0 ** -53 * np.abs(w)
     aw32 = np.abs(w32)
     n = w.shape[0]
-    lo, hi = _affine_iv(x.lo, x.hi, w.T, None if b64 is None else np.asarray(b64).reshape(-1))
+    lo, hi = affine_iv(x.lo, x.hi, w.T, None if b64 is None else np.asarray(b64).reshape(-1))
     e = x.e @ aw32 + x.mag @ dw
     size = (x.mag + x.e) @ aw32
     terms = n
@@ -117,7 +114,7 @@ def _affine(x: _Q, w64: np.ndarray, b64: np.ndarray | None) -> _Q:
         e = e + bq.e[0]
         size = size + np.abs(bq.hi[0]) + bq.e[0]
         terms += 1
-    e = e + _gamma(terms) * size
+    e = e + gamma(terms, U) * size
     if vec:
         lo, hi, e = lo[:, 0], hi[:, 0], e[:, 0]
     return _Q(lo, hi, e)
@@ -156,16 +153,16 @@ def _func(name: str, z: _Q, f_lo: np.ndarray, f_hi: np.ndarray, slope_sup: np.nd
 
 def _tanh(z: _Q, kernels: _Kernels) -> _Q:
     """Tanh node."""
-    f_lo, f_hi = _act_range("tanh", z.lo, z.hi)
-    _, s_hi = _slope_range("tanh", z.lo - z.e, z.hi + z.e)
+    f_lo, f_hi = act_range("tanh", z.lo, z.hi)
+    _, s_hi = slope_range("tanh", z.lo - z.e, z.hi + z.e)
     return _func("tanh", z, np.maximum(f_lo, -1.0), np.minimum(f_hi, 1.0), np.minimum(s_hi, 1.0),
                  kernels)
 
 
 def _sigmoid_q(z: _Q, kernels: _Kernels) -> _Q:
     """Sigmoid node."""
-    f_lo, f_hi = _sigmoid(z.lo), _sigmoid(z.hi)
-    _, s_hi = _sig_slope_range(z.lo - z.e, z.hi + z.e)
+    f_lo, f_hi = sigmoid(z.lo), sigmoid(z.hi)
+    _, s_hi = sig_slope_range(z.lo - z.e, z.hi + z.e)
     return _func("sigmoid", z, f_lo, f_hi, np.minimum(s_hi, 0.25) * (1.0 + 1e-12), kernels)
 
 
@@ -227,7 +224,7 @@ def float32_error_bound(net: Network, cells: int,
         if p.activation == "tanh":
             a = _tanh(z, kernels)
             slope = _add(one, _mul(a, a), -1.0)
-            s_lo, s_hi = _slope_range("tanh", z.lo, z.hi)  # tighter exact range of 1 - tanh^2
+            s_lo, s_hi = slope_range("tanh", z.lo, z.hi)  # tighter exact range of 1 - tanh^2
             slope = _Q(np.maximum(slope.lo, s_lo), np.minimum(slope.hi, s_hi), slope.e)
         else:
             sig = _sigmoid_q(z, kernels)
@@ -258,7 +255,7 @@ def float32_error_bound(net: Network, cells: int,
     tail = _func("log", arg, np.log1p(ex_lo), np.log1p(ex_hi), np.ones_like(ex_lo), kernels)
     relu = _Q(np.maximum(zr.lo, 0.0), np.maximum(zr.hi, 0.0), zr.e)
     sp = _add(relu, tail)
-    sp = _Q(_softplus(zr.lo), _softplus(zr.hi), sp.e)  # exact range of softplus (monotone)
+    sp = _Q(softplus(zr.lo), softplus(zr.hi), sp.e)  # exact range of softplus (monotone)
     r_scale, r_floor = _const(p.r_scale, k), _const(p.r_floor, k)
     r = _add(r_floor, _mul(r_scale, sp))
     sg = _sigmoid_q(zr, kernels)

@@ -39,7 +39,6 @@ BINADE = 1 << 23
 #: below this exponent field (|x| < 2**-26) a kernel's exact value is within 2**-26 |x| of its
 #: first Taylor terms, so a binade is judged from the output's extremes alone (no reference)
 TINY_EXPONENT = 101
-_U = 2.0 ** -24
 #: binades measured at once (threads; each holds about 100 MB of arrays)
 WORKERS = max(1, min(4, os.cpu_count() or 1))
 #: bound of the float64 reference's relative error (a few float64 ulps, with room)

@@ -30,6 +30,7 @@ from pinstt.certify.bounds import NetParams
 from pinstt.certify.checks import CheckResult
 from pinstt.certify.curvature import curvature_bounds
 from pinstt.certify.psi import Psi, PsiConstants
+from pinstt.intervals.roundoff import EPS
 
 LAWS = ("feedforward", "paper")
 #: ``controller.agent_radius`` values the proof models (pinstt.control.controller reads the same)
@@ -44,7 +45,6 @@ MAX_CELLS = 40_000
 COARSE_CELLS = 8_000
 #: checks that read no cell bound (the finer pass cannot change them)
 CELL_FREE_CHECKS = frozenset({"stage1_invariance"})
-_EPS = float(np.finfo(np.float64).eps)
 
 
 @dataclass(frozen=True)
@@ -159,7 +159,7 @@ def cell_bounds(params: NetParams, setup: TrackingSetup, horizon: float,
     gamma_hi = spread * np.exp(-setup.mu_v * lo[:, None]) + setup.q_v
     gamma_lo = spread * np.exp(-setup.mu_v * hi[:, None]) + setup.q_v
     rate = setup.mu_v * spread * np.exp(-setup.mu_v * lo[:, None])
-    down, up = s * (1.0 - 4 * _EPS), s * (1.0 + 4 * _EPS)  # the product's round-off, outward
+    down, up = s * (1.0 - 4 * EPS), s * (1.0 + 4 * EPS)  # the product's round-off, outward
     return CellBounds(lo, hi, down * cb.r_lo, up * cb.abs_dr, up * cb.abs_d2r, cb.abs_dc,
                       cb.abs_d2c, gamma_hi, gamma_lo, rate)
 
@@ -352,7 +352,7 @@ def _round_down(x: float, digits: int = 4) -> float:
     if not (math.isfinite(x) and x > 0):
         return x
     step = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
-    return math.floor(x / step) * step * (1.0 - 4 * _EPS)
+    return math.floor(x / step) * step * (1.0 - 4 * EPS)
 
 
 def _reference_at_start(setup: TrackingSetup, x0: np.ndarray, c0: np.ndarray, dc0: np.ndarray,

@@ -29,9 +29,9 @@ from typing import Any
 import numpy as np
 
 from pinstt.errors import ConfigError
+from pinstt.intervals.roundoff import U64 as _U  # unit round-off of float64
 
 N_JOINTS = 7
-_U = 2.0 ** -53            # unit round-off of float64
 _TINY = 1e-300             # covers underflow
 GRAVITY = 9.81             # m/s^2, pinocchio's default |g| (checked against the model)
 

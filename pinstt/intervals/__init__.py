@@ -1,0 +1,1 @@
+"""One sound interval and round-off algebra, used by every proof (docs/architecture.md)."""
