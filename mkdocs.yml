@@ -22,6 +22,7 @@ nav:
   - Running on a cluster: cluster.md
   - The Franka arm: franka.md
   - Baselines: comparison.md
+  - Architecture: architecture.md
   - Benchmarks: benchmarks.md
   - Python API: api.md
 markdown_extensions:

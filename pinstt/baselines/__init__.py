@@ -2,4 +2,6 @@
 
 Each module is one published method, run on the benchmarks' double integrator and checked with
 pinstt's own STL robustness; they share :class:`pinstt.baselines.common.BaselineResult`.
+
+Where this package sits among the others, and what it may import: docs/architecture.md.
 """

@@ -1,4 +1,7 @@
-"""The STL language: grammar -> IR, printer, static checks, semantics."""
+"""The STL language: grammar -> IR, printer, static checks, semantics.
+
+Where this package sits among the others, and what it may import: docs/architecture.md.
+"""
 
 from pinstt.stl.ir import Spec
 from pinstt.stl.parser import parse, parse_file
