@@ -39,9 +39,8 @@ AGENT_RADII = ("shared", "joint_inner")
 MAX_CELLS = 40_000
 #: cells of the first, coarse pass (:func:`tracking_checks`). A bound over a cell holds on each
 #: of its control steps, so a coarse pass that proves every check is a proof; only when one
-#: fails is the proof redone on MAX_CELLS cells. Measured on omnibot (365 s at dt = 0.01 s,
-#: 36,500 steps): verify 5.0 s -> 1.75 s on 7,300 cells, every margin within 2 % (feas1
-#: +0.0381 -> +0.0374, sampled_data +0.00806 -> +0.00801)
+#: fails is the proof redone on MAX_CELLS cells (a long horizon proves in a fraction of the
+#: time, its margins a little smaller: docs/benchmarks.md)
 COARSE_CELLS = 8_000
 #: checks that read no cell bound (the finer pass cannot change them)
 CELL_FREE_CHECKS = frozenset({"stage1_invariance"})

@@ -209,7 +209,7 @@ def console() -> None:
 
     A stage that loaded torch (train) ends with ``os._exit`` once its output is flushed: its
     artifacts are written and closed by then (atomically, inside the command), and torch's own
-    interpreter teardown took 0.35-0.56 s here, a fifth of the quadrotor's training, on the
+    interpreter teardown is a sizeable part of a short training (docs/benchmarks.md), on the
     workflow's critical path. Every other stage exits normally; most tests call :func:`main`."""
     code = main()
     if "torch" in sys.modules:

@@ -1,4 +1,4 @@
-"""The built LALR parser of the STL grammar, cached between processes (about 0.3 s a stage).
+"""The built LALR parser of the STL grammar, cached between processes.
 
 Building the Lark parser from ``stl.lark`` costs more than parsing a spec, in every stage. The
 built parser is saved with ``Lark.save`` (a pickle) beside the package's compiled files

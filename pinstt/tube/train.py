@@ -122,9 +122,8 @@ def start_fraction(case: CaseConfig, dim: int) -> float:
 
 def rate_hinge(excess: torch.Tensor) -> torch.Tensor:
     """Hinge of a rate bound: the mean excess plus the largest one. The verifier bounds the
-    supremum, and the mean alone barely pulls on the few points left above the target (measured
-    on benchmarks/new_tasks.py: 5 of 40 tasks then needed 500-1200 epochs or a second attempt
-    for a tail of ~1e-4; with the max term every one finished in at most 150)."""
+    supremum, and the mean alone barely pulls on the few points left above the target, so a
+    small tail takes many epochs (docs/benchmarks.md)."""
     return torch.relu(excess).mean() + torch.relu(excess.max())
 
 
@@ -447,8 +446,8 @@ def train(spec: ir.Spec, case: CaseConfig, coll: Collocation, *, progress: bool 
     # fit the centre to the waypoint path or the plan first; a plan given without a stated
     # warm start is used (training.warm_start defaults to the plan when there is one)
     warm = settings.get("warm_start") or ("plan" if plan is not None else None)
-    # (a waypoint path is the user's own, fitted with their settings: measured on the shipped
-    # cases, the quick fit saved nothing there)
+    # (a waypoint path is the user's own, fitted with their settings: the quick fit saves no
+    # time there, docs/benchmarks.md)
     quick_first = warm == "plan" and bool(settings["quick_attempt"])
     t0 = time.perf_counter()  # the warm start counts as training time
     if quick_first:
@@ -489,8 +488,8 @@ def _positive(terms: dict[str, float]) -> str:
     return ", ".join(f"{k} {v:.3g}" for k, v in terms.items() if v > 0)
 
 
-#: epochs of the quick first attempt (most successful ones in benchmarks/new_tasks.py take
-#: under 200): a task it does not solve goes on to the full fit soon
+#: epochs of the quick first attempt (a few times what a successful one takes on the generated
+#: tasks, docs/benchmarks.md): a task it does not solve goes on to the full fit soon
 QUICK_ATTEMPT_EPOCHS = 400
 
 

@@ -68,12 +68,11 @@ DEFAULT_EPOCHS = 3000
 #: training corrects what the fit leaves (benchmarks/new_tasks.py measures the result)
 PLAN_EPOCHS = 1000
 #: the quick fit to a plan (train's first attempt): the head solved by least squares on smooth-step
-#: features, then this many Adam steps at QUICK_LEARNING_RATE. Measured over 40 generated tasks
-#: (benchmarks/new_tasks.py, seeds 0 and 7; fit + training in process): 0 steps 50 s in all,
-#: 25: 41 s, 50: 32 s, 100: 40 s, 300: 59 s; every one found a tube at each setting
+#: features, then this many Adam steps at QUICK_LEARNING_RATE (the fastest total of fit and
+#: training over the generated tasks of benchmarks/new_tasks.py: docs/benchmarks.md)
 QUICK_EPOCHS, QUICK_LEARNING_RATE = 50, 0.01
-#: hidden units a plan's corner asks for (a least-squares fit of a 17-segment plan with 21
-#: corners: 32 units 0.29 m from it, 64 units 0.06 m, on features at half its corner time)
+#: hidden units a plan's corner asks for (from least-squares fits of a many-cornered plan at
+#: two widths, docs/benchmarks.md)
 UNITS_PER_CORNER = 2.5
 #: margins of the plan's robustness a quick fit may stray before its attempt is given up
 LOST_PLAN = 25.0
@@ -162,10 +161,9 @@ def waypoint_grid(waypoints: list[Waypoint], horizon: float, most: int) -> np.nd
     """Times at which the fit compares the network with a waypoint path: FIT_PER_SECOND a
     second, and at least FIT_PER_MOVE samples on the shortest move between two waypoints. The
     Hermite path is smooth between waypoints, so this resolves it; the collocation grid (the
-    verifier's, often far finer) made the arm's fit five times slower, for a tube no
-    better (measured: franka train 147 s -> 27 s, still certified; formation's fit then meets
-    every training term after 1500 of its 5000 steps). At most ``most`` samples (the grid the fit
-    used before: a move of a millisecond must not make every step cost a million points)."""
+    verifier's, often far finer) costs far more for a tube no better (docs/benchmarks.md). At
+    most ``most`` samples (the collocation grid's size: a move of a millisecond must not make
+    every step cost a million points)."""
     moves = [b.t - (a.t + a.hold) for a, b in zip(waypoints, waypoints[1:])]
     shortest = min((m for m in moves if m > 0), default=horizon)
     n = min(max(FIT_PER_SECOND * horizon, FIT_PER_MOVE * horizon / shortest), most - 1)
