@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 
 from pinstt.intervals.activations import (act2_eval, act2_range, act_eval, act_range,
                                           sig_slope_range, sigmoid, slope_range, softplus)
-from pinstt.intervals.interval import abs_range, add_iv, affine_iv, mul_iv, scale_iv, sq_iv
+from pinstt.intervals.interval import (abs_range, add_iv, affine_iv, magnitude, mul_iv, scale_iv,
+                                      sq_iv)
 from pinstt.intervals.roundoff import EPS, U32, U64, dot_gamma, gamma, pad
 from pinstt.intervals.taylor import tm_affine, tm_function, tm_mul, tm_range, tm_scale
 
@@ -41,6 +42,7 @@ def test_products_sums_squares_and_scalings_enclose(a: float, wa: float, b: floa
     assert inside(xx + yy, *add_iv(alo, ahi, blo, bhi))
     assert inside(x * x, *sq_iv(alo, ahi))
     assert inside(np.abs(x), *abs_range(alo, ahi))
+    assert np.max(np.abs(x)) == magnitude(alo, ahi)[0]
     assert inside(0.5 - 3.0 * x, *scale_iv(-3.0, alo, ahi, 0.5))
 
 

@@ -33,7 +33,7 @@ from pinstt.certify.params import ACTIVATIONS, NetParams, Network, net_params  #
 from pinstt.intervals.activations import (SUP_F2, SUP_F3, SUP_SIG2, act2_eval, act_eval,
                                           act_range, sig_slope_range, sigmoid, slope_range,
                                           softplus)
-from pinstt.intervals.interval import affine_iv, intersect, mul_iv, scale_iv
+from pinstt.intervals.interval import affine_iv, intersect, magnitude, mul_iv, scale_iv
 from pinstt.intervals.roundoff import EPS, PAD, pad
 from pinstt.intervals.taylor import TM, tm_affine, tm_function, tm_mul, tm_pick, tm_range, tm_scale
 
@@ -121,7 +121,7 @@ class TubeBounds:
             """(K, groups) norms of each agent's block."""
             return np.linalg.norm(x.reshape(x.shape[0], groups, -1), axis=2)
 
-        m = np.maximum(np.abs(self.dc_lo), np.abs(self.dc_hi))
+        m = magnitude(self.dc_lo, self.dc_hi)
         box = norm(m)
         if self.dc_model is not None:
             a, b, e = self.dc_model
@@ -132,7 +132,7 @@ class TubeBounds:
 
     def radius_rate_upper(self) -> np.ndarray:
         """(K,) upper bound of ``|dr/dt|`` per cell."""
-        return np.maximum(np.abs(self.dr_lo), np.abs(self.dr_hi))
+        return magnitude(self.dr_lo, self.dr_hi)
 
 
 def network_bounds(net: Network, t_lo: np.ndarray, t_hi: np.ndarray) -> TubeBounds:

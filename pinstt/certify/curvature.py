@@ -25,7 +25,7 @@ from pinstt.certify.bounds import net_params
 from pinstt.certify.params import Network
 from pinstt.intervals.activations import (act2_eval, act2_range, act_eval, act_range,
                                           sig_slope_range, sigmoid, slope_range)
-from pinstt.intervals.interval import add_iv, affine_iv, mul_iv, scale_iv, sq_iv
+from pinstt.intervals.interval import add_iv, affine_iv, magnitude, mul_iv, scale_iv, sq_iv
 from pinstt.intervals.roundoff import pad
 
 
@@ -55,22 +55,22 @@ class CurvatureBounds:
     @property
     def abs_d2c(self) -> np.ndarray:
         """(K, dim) upper bound of |c_i''| per cell."""
-        return np.maximum(np.abs(self.d2c_lo), np.abs(self.d2c_hi))
+        return magnitude(self.d2c_lo, self.d2c_hi)
 
     @property
     def abs_d2r(self) -> np.ndarray:
         """(K,) upper bound of |r''| per cell."""
-        return np.maximum(np.abs(self.d2r_lo), np.abs(self.d2r_hi))
+        return magnitude(self.d2r_lo, self.d2r_hi)
 
     @property
     def abs_dr(self) -> np.ndarray:
         """(K,) upper bound of |r'| per cell."""
-        return np.maximum(np.abs(self.dr_lo), np.abs(self.dr_hi))
+        return magnitude(self.dr_lo, self.dr_hi)
 
     @property
     def abs_dc(self) -> np.ndarray:
         """(K, dim) upper bound of |c_i'| per cell."""
-        return np.maximum(np.abs(self.dc_lo), np.abs(self.dc_hi))
+        return magnitude(self.dc_lo, self.dc_hi)
 
 
 def curvature_bounds(net: Network, t_lo: np.ndarray,

@@ -35,7 +35,7 @@ import numpy as np
 from pinstt.certify.bounds import net_params
 from pinstt.certify.params import Network
 from pinstt.intervals.activations import act_range, sig_slope_range, sigmoid, slope_range, softplus
-from pinstt.intervals.interval import affine_iv, mul_iv
+from pinstt.intervals.interval import affine_iv, magnitude, mul_iv
 from pinstt.intervals.roundoff import U32, gamma
 
 
@@ -65,7 +65,7 @@ class _Q:
     @property
     def mag(self) -> np.ndarray:
         """Upper bound of the exact value's magnitude."""
-        return np.maximum(np.abs(self.lo), np.abs(self.hi))
+        return magnitude(self.lo, self.hi)
 
 
 def _const(exact: np.ndarray | float, k: int) -> _Q:
@@ -78,7 +78,7 @@ def _const(exact: np.ndarray | float, k: int) -> _Q:
 
 def _round(q_lo: np.ndarray, q_hi: np.ndarray, e: np.ndarray) -> _Q:
     """A result with propagated error ``e`` plus one float32 rounding of its computed value."""
-    mag = np.maximum(np.abs(q_lo), np.abs(q_hi))
+    mag = magnitude(q_lo, q_hi)
     return _Q(q_lo, q_hi, e + U * (mag + e))
 
 
@@ -147,7 +147,7 @@ def _func(name: str, z: _Q, f_lo: np.ndarray, f_hi: np.ndarray, slope_sup: np.nd
     kernels.saw(name, *(inputs if inputs is not None else (z.lo - z.e, z.hi + z.e)))
     abs_err, rel_err = kernels.accuracy[name]
     prop = slope_sup * z.e
-    mag = np.maximum(np.abs(f_lo), np.abs(f_hi)) + prop
+    mag = magnitude(f_lo, f_hi) + prop
     return _Q(f_lo, f_hi, prop + abs_err + rel_err * mag)
 
 

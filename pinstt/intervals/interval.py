@@ -9,10 +9,15 @@ import numpy as np
 from pinstt.intervals.roundoff import EPS, dot_gamma, pad
 
 
+def magnitude(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``max |x|`` over ``[lo, hi]`` (exact: no rounding)."""
+    return np.maximum(np.abs(lo), np.abs(hi))
+
+
 def abs_range(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Range ``(near, far)`` of ``|x|`` over ``[lo, hi]`` (exact: no rounding)."""
     near = np.where((lo <= 0.0) & (hi >= 0.0), 0.0, np.minimum(np.abs(lo), np.abs(hi)))
-    return near, np.maximum(np.abs(lo), np.abs(hi))
+    return near, magnitude(lo, hi)
 
 
 def affine_iv(lo: np.ndarray, hi: np.ndarray, w: np.ndarray,
