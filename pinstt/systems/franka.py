@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -23,8 +22,10 @@ import numpy as np
 
 from pinstt.control import params
 from pinstt.errors import ConfigError
-from pinstt.control.loop import Measurement, TubeSample
-from pinstt.systems.disturbance import DISTURBANCE_KEYS, Disturbance, disturbance_from_config
+from pinstt.systems import arm
+from pinstt.systems.arm import TorqueArm
+from pinstt.systems.disturbance import Disturbance, disturbance_from_config
+from pinstt.systems.franka_control import DEFAULTS
 
 N_JOINTS = 7
 TAU_BAR = np.array([10.0, 10.0, 10.0, 10.0, 5.0, 5.0, 2.0])
@@ -186,36 +187,10 @@ SCENARIOS: dict[str, dict[str, Any]] = {
 
 def split_scenario(cfg: Mapping[str, Any] | None) -> tuple[dict[str, Any], dict[str, Any]]:
     """``(arm part, disturbance part)`` of a ``scenarios.<name>:`` dict, unknown keys refused."""
-    cfg = dict(cfg or {})
-    params.check_keys(cfg, ARM_SCENARIO_KEYS | DISTURBANCE_KEYS, "scenario")
-    if float(cfg.get("position_bound", 0.0) or 0.0) != 0.0:
-        raise ConfigError("scenario.position_bound: the arm takes disturbances as end-effector "
-                          "forces (bound, N per axis); a position-rate disturbance is not modelled")
-    arm = {k: cfg.pop(k) for k in list(cfg) if k in ARM_SCENARIO_KEYS}
-    return arm, cfg
+    return arm.split_scenario(cfg, ARM_SCENARIO_KEYS)
 
 
-@dataclass
-class ViolationLog:
-    """Running record of limit violations (no clipping happens; this only watches)."""
-
-    max_tau_ratio: float = 0.0
-    tau_violations: int = 0
-    max_qdot: float = 0.0
-    qdot_violations: int = 0
-    q_violations: int = 0
-    steps: int = 0
-    per_joint_tau_ratio: np.ndarray = field(default_factory=lambda: np.zeros(N_JOINTS))
-
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-friendly summary."""
-        return {"max_tau_ratio": self.max_tau_ratio, "tau_violations": self.tau_violations,
-                "max_qdot": self.max_qdot, "qdot_violations": self.qdot_violations,
-                "q_violations": self.q_violations, "steps": self.steps,
-                "per_joint_tau_ratio": self.per_joint_tau_ratio.tolist()}
-
-
-class FrankaArm:
+class FrankaArm(TorqueArm):
     """Torque-controlled 7-DOF arm (Plant protocol): x = end-effector position, u = torque.
 
     Parameters
@@ -238,6 +213,8 @@ class FrankaArm:
     signal_dim = 3
     input_dim = N_JOINTS
     groups = 1
+    controller_label = "franka task-space two-stage"
+    controller_defaults = DEFAULTS
 
     def __init__(self, *, q0: np.ndarray | None = None, x0: np.ndarray | None = None,
                  payload_mass: float = 0.0, payload_offset: Any = (0.0, 0.0, 0.05),
@@ -247,22 +224,14 @@ class FrankaArm:
                  name: str = "nominal") -> None:
         """Load the models, solve the start posture; call :meth:`reset` before stepping."""
         self.pin = import_pinocchio()
-        if integrator not in ("euler", "rk4"):
-            raise ConfigError(f"system.integrator: expected 'euler' or 'rk4', got {integrator!r}")
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise ConfigError(f"system.substeps: expected a positive integer, got {substeps!r}")
+        self._set_limits(torque_limit, velocity_limit, integrator, substeps)
         if not (payload_mass >= 0 and damping >= 0):
             raise ConfigError("scenario.payload_mass and scenario.damping must be >= 0")
         offset = np.asarray(payload_offset, dtype=float)
         if offset.shape != (3,):
             raise ConfigError(f"scenario.payload_offset: expected 3 numbers, "
                               f"got {payload_offset!r}")
-        self.integrator, self.substeps, self.name = integrator, substeps, name
-        self._tau_bar = np.broadcast_to(np.asarray(torque_limit, dtype=float), (N_JOINTS,)).copy()
-        self._qdot_bar = np.broadcast_to(np.asarray(velocity_limit, dtype=float),
-                                         (N_JOINTS,)).copy()
-        if not (np.all(self._tau_bar > 0) and np.all(self._qdot_bar > 0)):
-            raise ConfigError("system.torque_limit and system.velocity_limit must be > 0")
+        self.name = name
         self.payload_mass, self.payload_offset = float(payload_mass), offset
         self.damping = float(damping)
         self.force = force if force is not None else Disturbance(3)
@@ -277,28 +246,9 @@ class FrankaArm:
         self._nom_data = self.nominal.createData()
         self.reset(1)
 
-    @property
-    def input_limit(self) -> np.ndarray:
-        """(7,) torque bound taubar (N m)."""
-        return self._tau_bar.copy()
-
-    @property
-    def velocity_limit(self) -> np.ndarray:
-        """(7,) joint speed bound (rad/s)."""
-        return self._qdot_bar.copy()
-
-    def reset(self, rollouts: int) -> None:
-        """R copies at rest at ``q0``; fresh force realisations; a fresh violation log."""
-        if isinstance(rollouts, bool) or not isinstance(rollouts, (int, np.integer)) \
-                or rollouts < 1:
-            raise ConfigError(f"rollouts: must be a positive integer, got {rollouts!r}")
-        rollouts = int(rollouts)
-        self.rollouts = rollouts
-        self.q = np.tile(self.q0, (rollouts, 1))
-        self.dq = np.zeros((rollouts, N_JOINTS))
+    def _new_rollouts(self, rollouts: int) -> None:
+        """One pinocchio Data of the true model per rollout."""
         self._data = [self.true.createData() for _ in range(rollouts)]
-        self.force.reset(rollouts)
-        self.log = ViolationLog()
 
     def gravity_compensation(self, q: np.ndarray) -> np.ndarray:
         """Robot-side g_nom(q): (7,) on the nominal model (no payload) for q: (7,)."""
@@ -321,78 +271,11 @@ class FrankaArm:
             tau = tau - self.damping * dq
         return self.pin.aba(self.true, self._data[b], q, dq, tau).copy()
 
-    def _forces(self, t: float, q: np.ndarray, tube: TubeSample | None) -> np.ndarray:
-        """End-effector forces (R, 3) at time t for joint angles q (R, 7)."""
-        if self.force.kind == "none":
-            return np.zeros((q.shape[0], 3))
-        x = self.kin.position(q) if self.force.kind == "worst_case" else np.zeros((q.shape[0], 3))
-        return self.force.sample(t, x, None if tube is None else np.asarray(tube.c))[1]
-
-    def step(self, u: np.ndarray, dt: float, t: float, tube: TubeSample | None = None) -> None:
-        """Advance every rollout by dt under torque ``u: (R, 7)`` held constant (not clipped)."""
-        u = np.asarray(u, dtype=float).reshape(self.rollouts, N_JOINTS)
-        self._record(u)
-        h = float(dt) / self.substeps
-        q, dq = self.q.copy(), self.dq.copy()
-        for k in range(self.substeps):
-            tk = t + k * h
-            if self.integrator == "euler":
-                f = self._forces(tk, q, tube)
-                for b in range(self.rollouts):
-                    dq[b] += h * self.acceleration(b, q[b], dq[b], u[b], f[b])
-                    q[b] += h * dq[b]
-            else:
-                q, dq = self._rk4(q, dq, u, tk, h, tube)
-        self.q, self.dq = q, dq
-        self._record_state()
-
-    def _rk4(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray, t: float, h: float,
-             tube: TubeSample | None) -> tuple[np.ndarray, np.ndarray]:
-        """One classical RK4 step of all rollouts, (q, dq) (R, 7) each."""
-        def acc(qs: np.ndarray, vs: np.ndarray, ts: float) -> np.ndarray:
-            f = self._forces(ts, qs, tube)
-            return np.stack([self.acceleration(b, qs[b], vs[b], u[b], f[b])
-                             for b in range(self.rollouts)])
-
-        a1 = acc(q, dq, t)
-        q2, v2 = q + 0.5 * h * dq, dq + 0.5 * h * a1
-        a2 = acc(q2, v2, t + 0.5 * h)
-        q3, v3 = q + 0.5 * h * v2, dq + 0.5 * h * a2
-        a3 = acc(q3, v3, t + 0.5 * h)
-        q4, v4 = q + h * v3, dq + h * a3
-        a4 = acc(q4, v4, t + h)
-        return (q + h / 6.0 * (dq + 2 * v2 + 2 * v3 + v4),
-                dq + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4))
-
-    def _record(self, u: np.ndarray) -> None:
-        """Note torque-limit violations of the command u (R, 7)."""
-        ratio = np.abs(u) / self._tau_bar
-        log = self.log
-        log.per_joint_tau_ratio = np.maximum(log.per_joint_tau_ratio, ratio.max(axis=0))
-        log.max_tau_ratio = max(log.max_tau_ratio, float(ratio.max()))
-        log.tau_violations += int(np.count_nonzero(ratio > 1.0 + 1e-12))
-        log.steps += 1
-
-    def _record_state(self) -> None:
-        """Note joint speed and position limit violations after a step."""
-        log = self.log
-        speed = np.abs(self.dq)
-        log.max_qdot = max(log.max_qdot, float(speed.max()))
-        log.qdot_violations += int(np.count_nonzero(speed > self._qdot_bar))
-        outside = (self.q < self.kin.q_lower) | (self.q > self.kin.q_upper)
-        log.q_violations += int(np.count_nonzero(outside))
-
-    def measure(self) -> Measurement:
-        """x (R, 3), v = J dq (R, 3); extra ``q``, ``dq`` (R, 7) and ``jacobian`` (R, 3, 7)."""
-        x, jac = self.kin.position_jacobian(self.q)
-        v = np.einsum("rij,rj->ri", jac, self.dq)
-        return Measurement(x, v, {"q": self.q, "dq": self.dq, "jacobian": jac})
-
-    def make_controller(self, controller_cfg: Mapping[str, Any] | None) -> Any:
-        """The task-space tube controller (:mod:`franka_control`) from a ``controller:`` dict."""
-        from pinstt.systems.franka_control import FrankaTubeController
-
-        return FrankaTubeController.from_config(controller_cfg, self)
+    def accelerations(self, q: np.ndarray, dq: np.ndarray, tau_cmd: np.ndarray,
+                      f: np.ndarray) -> np.ndarray:
+        """Joint accelerations (R, 7): :meth:`acceleration` of every rollout."""
+        return np.stack([self.acceleration(b, q[b], dq[b], tau_cmd[b], f[b])
+                         for b in range(self.rollouts)])
 
     def describe(self) -> dict[str, Any]:
         """JSON-able model, limits, scenario, and the limit violations seen so far."""
