@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pinstt.errors import ConfigError
-from pinstt.systems.base import Plant, TubeSample
+from pinstt.control.loop import Plant, TubeSample
 from pinstt.systems.two_link import (
     TwoLinkArm, TwoLinkKinematics, TwoLinkParams, coriolis_matrix, from_config, gravity_torque,
     mass_matrix)

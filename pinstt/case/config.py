@@ -14,6 +14,7 @@ from typing import Any
 
 import jsonschema
 
+from pinstt.case.robots import ROBOTS, robot
 from pinstt.errors import ConfigError
 from pinstt.files.settings import check_numbers, read_yaml
 from pinstt.util.suggest import did_you_mean
@@ -40,7 +41,7 @@ SCHEMA: dict[str, Any] = _obj({
     "spec": {"type": "string"},
     "description": {"type": "string"},
     "system": _obj({
-        "model": {"enum": ["double_integrator", "multi_agent", "franka"]},
+        "model": {"enum": list(ROBOTS)},
         "dim": _count(1, 64),
         "agents": _count(1, 256),
         "velocity_limit": _VEC,
@@ -62,6 +63,8 @@ SCHEMA: dict[str, Any] = _obj({
         "damping": _NONNEG,
         "workspace": {"type": "array", "items": {"type": "array", "items": _NUM,
                                                   "minItems": 2, "maxItems": 2}},
+        # the keys only one robot model reads (its declaration in pinstt/case/robots.py)
+        **{k: v for r in ROBOTS.values() for k, v in r.schema.items()},
     }, ("model", "initial_state")),
     "tube": _obj({
         "L_c": _POS, "L_r": _POS, "r_min": _POS, "r_max": _POS,
@@ -222,7 +225,7 @@ def load_case(path: str | Path, *, overrides: dict[str, Any] | None = None) -> C
     psi = raw.get("controller", {}).get("psi")
     if psi is not None:
         data["controller"]["psi"] = {"kind": DEFAULTS["controller"]["psi"]["kind"], **psi}
-    if raw["system"].get("model") == "franka":
+    if not robot(raw["system"].get("model")).point_mass:
         data["controller"] = _merge({"psi": DEFAULTS["controller"]["psi"]}, raw.get("controller", {}))
     _default_funnel(data)
     spec_name = data.get("spec", path.with_suffix(".stl").name)
@@ -253,7 +256,7 @@ def _default_funnel(data: dict[str, Any]) -> None:
     steps of the largest one-step velocity change (point-mass models only; the arm keeps its own
     controller defaults)."""
     system, ctrl = data["system"], data["controller"]
-    if system.get("model") == "franka" or "acceleration_limit" not in system:
+    if not robot(system.get("model")).point_mass or "acceleration_limit" not in system:
         return
     import numpy as np
 

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from pinstt.errors import ConfigError
+from pinstt.case.robots import robot
 
 #: share of the speed feas1 leaves that the radius may change at (the rest is L_c's): a tube
 #: that follows a plan keeps a nearly constant radius, so little is given to it
@@ -83,7 +84,8 @@ def default_rates(data: dict[str, Any], agent_dim: int) -> tuple[float, float] |
     <= vbar_i``; of what a tube at rest leaves, ``RADIUS_SHARE`` goes to L_r and
     ``SPEED_SHARE`` of the rest to L_c. None for the arm or without a velocity limit."""
     system, ctrl = data["system"], data["controller"]
-    if system.get("model") == "franka" or "velocity_limit" not in system or "p_v" not in ctrl:
+    if not robot(system.get("model")).point_mass or "velocity_limit" not in system \
+            or "p_v" not in ctrl:
         return None
     vbar = _smallest(system["velocity_limit"])
     if ctrl.get("velocity_limit") is not None:

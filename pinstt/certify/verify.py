@@ -205,13 +205,14 @@ def _float32_tolerance(params: Any, declared: float, horizon: float,
 def _tracking(case: CaseConfig, spec: ir.Spec, params: Any, x0: np.ndarray, c0: np.ndarray,
               r0: float, dc0: np.ndarray, dr0: float, l_c: float, l_r: float,
               f32_errors: tuple[float, float]) -> tuple[list[CheckResult], dict[str, Any]]:
-    """The tracking part (pinstt.certify.tracking; the arm's: pinstt.systems.franka_proof)."""
+    """The tracking part: the robot's own proof where it declares one (an arm's), else the
+    point-mass proof of pinstt.certify.tracking."""
     from pinstt.certify.tracking import tracking_checks, tracking_setup
+    from pinstt.case.robots import load, robot
 
-    if case.system["model"] == "franka":
-        from pinstt.systems.franka_proof import arm_tracking
-
-        return arm_tracking(case, params, x0, c0, r0, f32_errors)
+    proof = robot(case.system["model"]).proof
+    if proof is not None:
+        return load(proof)(case, params, x0, c0, r0, f32_errors)
     # the deployed model's proven errors on (c, r) and on their rates enter v_r's error
     setup = replace(tracking_setup(case, spec), tolerance=f32_errors[0],
                     rate_tolerance=f32_errors[1])

@@ -14,6 +14,7 @@ import argparse
 import json
 from typing import Any
 
+from pinstt.case.robots import robot
 from pinstt.commands.common import add_case_argument
 from pinstt.errors import CertificateError, ConfigError
 from pinstt.pipeline.preflight import load_case_and_spec
@@ -85,13 +86,14 @@ def run(args: argparse.Namespace) -> int:
 
     case, spec = load_case_and_spec(args.case)
     rows = derived_values(case)
-    needs = speed_needs(spec, initial_state(spec, case)) if case.system["model"] != "franka" \
-        else []
+    point_mass = robot(case.system["model"]).point_mass
+    needs = speed_needs(spec, initial_state(spec, case)) if point_mass else []
     if not args.json:
         print(format_values(rows, case, needs))
-    if case.system["model"] == "franka":
-        raise ConfigError(f"{case.path}: the design step covers the point-mass models; the arm's "
-                          "tracking is not proven by this pinstt (docs/tracking-proof.md)")
+    if not point_mass:
+        raise ConfigError(f"{case.path}: the design step covers the point-mass models; an arm's "
+                          "tracking is proven by 'pinstt verify' from its own model "
+                          "(docs/tracking-proof.md)")
     setup = tracking_setup(case, spec)
     if setup.law != "feedforward":
         raise ConfigError(f"{case.path}: key 'controller.law' is {setup.law!r}; the design step "

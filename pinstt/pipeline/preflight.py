@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pinstt.case.config import CaseConfig, load_case, per_axis
+from pinstt.case.robots import robot
 from pinstt.control import params
 from pinstt.errors import ConfigError
 from pinstt.stl import ir, parse_file
@@ -120,7 +121,7 @@ def _later_stage_settings(case: CaseConfig, spec: ir.Spec) -> None:
 
     system, ctrl = case.system, case.controller
     make_psi(ctrl.get("psi"))
-    if system["model"] == "franka":
+    if not robot(system["model"]).point_mass:  # an arm's plant reads its own keys (_scenarios)
         return
     n, path = spec.layout.dim, case.path
     # verify's feasibility conditions read these per axis of the whole signal
@@ -184,7 +185,7 @@ def check_agents(case: CaseConfig, spec: ir.Spec) -> None:
     declared = (f"the spec {case.spec_path} declares {layout.n_agents} agent(s)"
                 + (f" ({', '.join(layout.agents)})" if layout.agents else "")
                 + f" of {layout.agent_dim} component(s) ({', '.join(layout.components)})")
-    if system["model"] == "franka":
+    if not robot(system["model"]).point_mass:  # the signal is the arm's end-effector
         return
     agents = system.get("agents")
     if agents is not None and int(agents) != layout.n_agents:

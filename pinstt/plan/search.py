@@ -20,6 +20,7 @@ from typing import Any, Callable
 import numpy as np
 
 from pinstt.case.config import CaseConfig
+from pinstt.case.robots import robot
 from pinstt.certify.reach import reach_upper_bound
 from pinstt.errors import InfeasibleError, PlanNotFoundError
 from pinstt.plan import timing
@@ -162,8 +163,8 @@ def check_smooth(spec: ir.Spec, P: np.ndarray, piece: float,
 def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, dt: float) -> None:
     """Raise InfeasibleError (a proof) when no signal within the robot's velocity limit can
     satisfy the task: each agent's speed is at most the 2-norm of its per-axis limits, so it
-    stays within that speed times t of x0 (:mod:`pinstt.certify.reach`)."""
-    if case.system["model"] == "franka":  # its velocity limit is in joint space, not the signal's
+    stays within that speed times t of x0 (:mod:`pinstt.tube.reach`)."""
+    if not robot(case.system["model"]).point_mass:  # its velocity limit is not the signal's
         return
     layout = spec.layout
     vmax = flat_limit(case.system.get("velocity_limit"), layout, "system.velocity_limit", case)

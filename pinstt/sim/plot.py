@@ -28,6 +28,7 @@ from pinstt.errors import ArtifactError
 from pinstt.files.artifacts import atomic_path
 from pinstt.sim.mcap_log import read_metadata, read_topics
 from pinstt.sim.regions import ROLE_COLORS, ROLE_LABELS, role_name
+from pinstt.case.robots import ROBOTS, find
 
 _TOPICS = ("/state", "/control", "/funnel", "/tube", "/margin")
 #: trajectory colours, one per agent, apart from the regions' red, green, blue and orange
@@ -171,11 +172,11 @@ class RunLog:
         self.agent_names = tuple(agent_names) if len(agent_names) == self.agents else tuple(
             f"a{g + 1}" for g in range(self.agents))
         plant = meta.get("plant")
-        model = str(plant.get("model", "")) if isinstance(plant, dict) else ""
-        self.arm = model == "franka"
-        self.input_unit = "N·m" if self.arm else "m/s²"
-        # the arm's funnel is on the joint speeds (rad/s); a point mass's on its velocity (m/s)
-        self.funnel_unit = "rad/s" if self.arm else "m/s"
+        # the robot's declared panels and units (a model this pinstt does not know: the signal's)
+        declared = find(plant.get("model")) if isinstance(plant, dict) else None
+        declared = declared or ROBOTS["double_integrator"]
+        self.arm = declared.joint_panels
+        self.input_unit, self.funnel_unit = declared.input_unit, declared.funnel_unit
         dq = [msg.get("dq") if isinstance(msg, dict) else None for _, msg in topics["/state"]]
         try:
             self.dq = np.array(dq, dtype=float) if dq and all(d is not None for d in dq) else None

@@ -13,7 +13,6 @@ The case config (``specs/<case>.yaml``) has the sections this module reads::
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -24,29 +23,14 @@ from pinstt.errors import ConfigError
 from pinstt.sim.closed_loop import RobustnessFn, SimulationResult, simulate
 from pinstt.control.loop import Plant
 from pinstt.systems.double_integrator import DoubleIntegrator
-
-#: ``system.model`` -> module providing ``from_config(system_cfg, scenario_cfg) -> Plant``.
-PLANT_MODELS = {
-    "double_integrator": "pinstt.systems.double_integrator",
-    "multi_agent": "pinstt.systems.multi_agent",
-    "franka": "pinstt.systems.franka",
-}
-
+from pinstt.case.robots import load, robot
 
 def make_plant(system_cfg: Mapping[str, Any], scenario_cfg: Mapping[str, Any] | None) -> Plant:
-    """The plant named by ``system.model``, with the scenario's disturbance."""
+    """The plant of the robot ``system.model`` names (its declaration in
+    :mod:`pinstt.case.robots`), with the scenario's disturbance."""
     if not isinstance(system_cfg, Mapping):
         raise ConfigError("system: expected a mapping")
-    model = system_cfg.get("model")
-    if model not in PLANT_MODELS:
-        raise ConfigError(f"system.model: unknown model {model!r} "
-                          f"(known: {', '.join(sorted(PLANT_MODELS))})")
-    module = importlib.import_module(PLANT_MODELS[model])
-    build = getattr(module, "from_config", None)
-    if build is None:
-        raise ConfigError(f"system.model: {model!r} has no config reader yet "
-                          f"({PLANT_MODELS[model]}.from_config)")
-    return build(system_cfg, scenario_cfg)
+    return load(robot(system_cfg.get("model")).plant).from_config(system_cfg, scenario_cfg)
 
 
 def controller_for_case(case: Any, scenario: str | None = None) -> Any:

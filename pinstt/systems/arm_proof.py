@@ -100,14 +100,18 @@ def pinv_bound(sigma_lo: np.ndarray | float, lam: float) -> np.ndarray:
 
 
 def reference_rate_bound(ctl: Any, distances: np.ndarray, qd_bar: np.ndarray, jnorm: float,
-                         r_min: float, dc_max: float, dr_max: float,
-                         sigma_lo: float = 0.0) -> dict[str, float]:
+                         r_min: float, dc_max: float, dr_max: float, sigma_lo: float = 0.0,
+                         task_dim: int = 3) -> dict[str, float]:
     """Sound bound of |d qdot_r,i / dt| for every joint (docs/franka.md): y = pull + J^+ (v_r -
-    J pull), qdot_r = y / max(1, max_i |y_i| / cap_i) (:func:`scaling_lipschitz`), with
-    ||J^+|| <= :func:`pinv_bound`, ||d J^+/dt|| <= ||J'|| (2 / (sigma_lo^2 + lam^2) + ||J^+||^2)
-    (2.25 ||J'|| / lam^2 at sigma_lo = 0), the paper law's
-    ||v_r'|| <= vbar M (||J|| ||qdot|| + ||c'|| + |r'|) / r and ||pull'|| <= k_n ||qdot||;
-    ``sigma_lo`` bounds sigma_min(J) below on the whole region."""
+    J pull), qdot_r = y / max(1, max_i |y_i| / cap_i) (:func:`scaling_lipschitz`; the identity,
+    1-Lipschitz, where ||y|| <= ||pull|| + ||J^+|| (||v_r|| + ||J|| ||pull||) stays within every
+    cap), with ||J^+|| <= :func:`pinv_bound`, the paper law's
+    ||v_r'|| <= vbar M (||J|| ||qdot|| + ||c'|| + |r'|) / r and ||pull'|| <= k_n ||qdot||.
+    d J^+/dt = (I - J^+ J) J'^T A^-1 - J^+ J' J^+ with A = J J^T + lam^2 I and I - J^+ J =
+    lam^2 (J^T J + lam^2 I)^-1, so ||d J^+/dt|| <= ||J'|| (kappa / (sigma_lo^2 + lam^2) +
+    ||J^+||^2), kappa = lam^2 / (sigma_lo^2 + lam^2) for a square J (``task_dim`` = n), else 1;
+    at sigma_lo = 0 the bound 2.25 ||J'|| / lam^2 is used. ``sigma_lo`` bounds sigma_min(J)
+    below on the whole region."""
     lam = ctl.dls_damping
     if lam <= 0:
         return {"bound": math.inf, "reason": "dls_damping = 0: J^+ is unbounded near singularities"}
@@ -123,11 +127,15 @@ def reference_rate_bound(ctl: Any, distances: np.ndarray, qd_bar: np.ndarray, jn
     dv_r = ctl.vbar * m_psi * (jnorm * qd2 + dc_max + dr_max) / r_min
     if sigma_lo > 0:
         jp = float(pinv_bound(sigma_lo, lam))
-        djp = jdot * (2.0 / (sigma_lo ** 2 + lam ** 2) + jp ** 2) * (1 + 1e-12)
+        inv = 1.0 / (sigma_lo ** 2 + lam ** 2)
+        kappa = lam ** 2 * inv if task_dim == qd_bar.size else 1.0
+        djp = jdot * (kappa * inv + jp ** 2) * (1 + 1e-12)
     else:
         jp, djp = 1.0 / (2 * lam), 2.25 * jdot / lam ** 2
     dy = dpull + djp * (v_r + jnorm * pull) + jp * (dv_r + jdot * pull + jnorm * dpull)
-    return {"bound": float(scaling_lipschitz(ctl) * dy * (1 + 1e-9)), "jdot": jdot, "dv_r": dv_r,
+    y_max = (pull + jp * (v_r + jnorm * pull)) * (1 + 1e-12)
+    scaling = 1.0 if y_max <= float(np.min(ctl.qdot_r_cap)) else scaling_lipschitz(ctl)
+    return {"bound": float(scaling * dy * (1 + 1e-9)), "jdot": jdot, "dv_r": dv_r,
             "pinv": jp, "pinv_rate": djp, "y_rate": dy}
 
 
@@ -228,7 +236,7 @@ def arm_checks(case: Any, plant: Any, ctl: Any, params: Any, c0: np.ndarray, r0:
     # 5. the joint reference's acceleration: sound while x is in the tube, qdot in the funnel
     # (|qdot| <= qd_bar) and q in the region (jnorm); the checks above say whether those hold
     ref = reference_rate_bound(ctl, col, qd_bar, jnorm, r_min, dc_max, dr_max,
-                               float(np.min(sig_lo)))
+                               float(np.min(sig_lo)), enc.jac[0].shape[1])
     a_r = ref["bound"]
 
     # 6. Stage II invariance (feas2 analogue) per joint and cell

@@ -122,6 +122,13 @@ class Aff:
 K_SYMBOLS = 8
 
 
+def symbol_range(lo: float, hi: float, symbol: int) -> Aff:
+    """Every x in [lo, hi] as the affine form mid + half eps_symbol (its rounding padded)."""
+    g = np.zeros(K_SYMBOLS)
+    g[symbol] = 0.5 * (hi - lo)
+    return Aff(np.asarray(0.5 * (lo + hi)), g, np.asarray(4 * _U * max(abs(lo), abs(hi)) + _TINY))
+
+
 def stack(items: list[Aff], axis: int = -1) -> Aff:
     """Stack affine forms along a new axis of c (negative counts from c's end)."""
     shape = np.broadcast_shapes(*[i.c.shape for i in items])
@@ -253,9 +260,7 @@ def arm_model(model: Any, ee_frame: str = "panda_hand_tcp", flange_frame: str = 
     rot, trans = np.asarray(flange.placement.rotation), np.asarray(flange.placement.translation)
     point_err = 8 * _U * float(np.abs(rot).sum() * np.abs(offset).max() + np.abs(trans).max()) \
         + _TINY   # the rounding of flange.placement.act, per coordinate
-    gm = np.zeros(K_SYMBOLS)
-    gm[7] = 0.5 * (m_hi - m_lo)
-    pm = Aff(np.asarray(0.5 * (m_lo + m_hi)), gm, np.asarray(4 * _U * m_hi + _TINY))
+    pm = symbol_range(m_lo, m_hi, 7)
     links, nominal, pay = [], [], []
     for i in range(1, N_JOINTS + 1):
         if model.parents[i] != i - 1 or model.joints[i].shortname() != "JointModelRZ":
@@ -437,6 +442,20 @@ def inverse_enclosure(mm: np.ndarray, mr: np.ndarray) -> tuple[np.ndarray, np.nd
     return ac, x, rho
 
 
+def eig_bounds(mm: np.ndarray, mr: np.ndarray, floor: float) -> tuple[np.ndarray, np.ndarray]:
+    """(lambda_min lower, lambda_max upper) bounds (N,) of every symmetric M in [mm - mr, mm + mr]
+    (N, n, n) that is a PSD matrix plus a diagonal >= ``floor`` (the rotor inertia): Weyl,
+    |lambda_k(M) - lambda_k(mm)| <= ||M - mm||_2 <= ||mr||_2, floored at ``floor``."""
+    n = mm.shape[-1]
+    ev = np.linalg.eigvalsh(mm)
+    # eigvalsh's error: LAPACK's backward-error bound p(n) u ||M|| with p(n) taken as 4 n^2 (an
+    # assumption about LAPACK, stated in docs/franka.md; on the certificate's grid the armature
+    # floor below is the larger bound, so it decides nothing there)
+    ev_err = (4 * n * n) * _U * np.abs(mm).sum(axis=-1).max(axis=-1)
+    rad = spectral_norm_bound(mr) + ev_err
+    return np.maximum(ev[:, 0] - rad, floor * (1 - 4 * _U)), ev[:, -1] + rad
+
+
 @dataclass
 class Enclosures:
     """Per-cell enclosures (mid, rad) over a split joint box, and how long they took."""
@@ -514,16 +533,7 @@ def enclose(arm: ArmModel, q_lo: np.ndarray, q_hi: np.ndarray, qd_bar: Any,
     cat = {k: np.concatenate(v) for k, v in parts.items()}
     mm, mr = cat["mm"], cat["mr"]
     inv_m, inv_r, rho = inverse_enclosure(mm, mr)
-    ev = np.linalg.eigvalsh(mm)
-    n = N_JOINTS
-    # eigvalsh's error: LAPACK's backward-error bound p(n) u ||M|| with p(n) taken as 4 n^2 (an
-    # assumption about LAPACK, stated in docs/franka.md; on the certificate's grid the armature
-    # floor below is the larger bound, so it decides nothing there)
-    ev_err = (4 * n * n) * _U * np.abs(mm).sum(axis=-1).max(axis=-1)
-    rad = spectral_norm_bound(mr) + ev_err
-    arm_min = min(link.armature for link in arm.links)
-    lam_lo = np.maximum(ev[:, 0] - rad, arm_min * (1 - 4 * _U))  # M = M_rigid (PSD) + armature
-    lam_hi = ev[:, -1] + rad
+    lam_lo, lam_hi = eig_bounds(mm, mr, min(link.armature for link in arm.links))
     return Enclosures(q_lo, q_hi, qd_bar, (mm, mr), (inv_m, inv_r), rho, (lam_lo, lam_hi),
                       (np.zeros_like(cat["cr"]), cat["cr"]), (cat["gm"], cat["gr"]),
                       (cat["pm"], cat["pr"]), (cat["jm"], cat["jr"]), arm.payload_mass,

@@ -99,9 +99,12 @@ def start_fraction(case: CaseConfig, dim: int) -> float:
     from pinstt.case.config import per_axis
     from pinstt.certify.psi import make_psi
 
+    from pinstt.case.robots import robot
+
     system, ctrl = case.system, case.controller
-    if system["model"] == "franka" or "velocity_limit" not in system:
-        return 0.9
+    declared = robot(system["model"])
+    if declared.start_fraction is not None or "velocity_limit" not in system:
+        return declared.start_fraction or 0.9
     if ctrl.get("law", "feedforward") == "feedforward":  # zeta = max(e_x(0), 1/kappa)
         return min(0.9, 1.0 / float(ctrl.get("kappa", 1.5)))
     vbar = np.asarray(per_axis(system["velocity_limit"], dim, "system.velocity_limit", case.path))
@@ -363,8 +366,9 @@ def _tracking_target(case: CaseConfig, spec: ir.Spec, t: np.ndarray, keep: float
     the case runs the feedforward law on a point-mass model."""
     from pinstt.certify.design import drift_budget
     from pinstt.certify.tracking import tracking_setup
+    from pinstt.tube.trainer_checks import proof_applies
 
-    if case.system["model"] == "franka" or case.controller.get("law", "feedforward") != "feedforward":
+    if not proof_applies(case):
         return None
     setup = tracking_setup(case, spec)
     spread = setup.p_v - setup.q_v
@@ -388,10 +392,11 @@ def _start_velocity_target(case: CaseConfig, spec: ir.Spec, dtype: torch.dtype
     """(v0, beta0 per agent, p_v / 2) for the start-velocity hinge; None unless the case runs
     the feedforward law on a point-mass model."""
     from pinstt.certify.tracking import _axes
+    from pinstt.tube.trainer_checks import proof_applies
 
-    system, ctrl = case.system, case.controller
-    if system["model"] == "franka" or ctrl.get("law", "feedforward") != "feedforward":
+    if not proof_applies(case):
         return None
+    system, ctrl = case.system, case.controller
     m, block = spec.layout.dim, spec.layout.agent_dim
     p_v = _axes(ctrl["p_v"], m, block, "controller.p_v", case.path)
     v0 = _axes(system.get("initial_velocity", 0.0), m, block, "system.initial_velocity",

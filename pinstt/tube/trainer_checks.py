@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from pinstt.case.robots import robot
 from pinstt.certify.checks import CheckResult
 
 if TYPE_CHECKING:
@@ -105,7 +106,7 @@ def proof_applies(case: CaseConfig) -> bool:
     """Whether training aims at the tracking part: the feedforward law on a point-mass model
     (the one whose proof training has a loss term for; the arm's and the paper law's are
     reported by verify as they come)."""
-    return (case.system["model"] != "franka"
+    return (robot(case.system["model"]).point_mass
             and case.controller.get("law", "feedforward") == "feedforward")
 
 
