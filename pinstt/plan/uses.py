@@ -7,8 +7,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-#: models whose state is the signal itself, so the planner's path can be the tube's centre
-POINT_MASS_MODELS = ("double_integrator", "multi_agent")
+from pinstt.systems.registry import find
 
 
 def plan_stated(settings: Mapping[str, Any]) -> bool:
@@ -18,11 +17,13 @@ def plan_stated(settings: Mapping[str, Any]) -> bool:
 
 
 def plan_by_default(settings: Mapping[str, Any]) -> bool:
-    """No warm start stated and a point-mass model: the plan is optional (none: a cold start)."""
+    """No warm start stated and a point-mass model (whose state is the signal itself, so the
+    planner's path can be the tube's centre): the plan is optional (none: a cold start)."""
     training, system = settings.get("training"), settings.get("system")
     stated = isinstance(training, Mapping) and training.get("warm_start") is not None
     model = system.get("model") if isinstance(system, Mapping) else None
-    return not stated and model in POINT_MASS_MODELS
+    declared = find(model)
+    return not stated and declared is not None and declared.point_mass
 
 
 def uses_plan(settings: Mapping[str, Any]) -> bool:

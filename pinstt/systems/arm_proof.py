@@ -100,18 +100,21 @@ def pinv_bound(sigma_lo: np.ndarray | float, lam: float) -> np.ndarray:
 
 
 def reference_rate_bound(ctl: Any, distances: np.ndarray, qd_bar: np.ndarray, jnorm: float,
-                         r_min: float, dc_max: float, dr_max: float, sigma_lo: float = 0.0,
-                         task_dim: int = 3) -> dict[str, float]:
+                         r_min: float, dc_max: float, dr_max: float, *, sigma_lo: float = 0.0,
+                         task_dim: int = 3, tip_speed: float | None = None) -> dict[str, float]:
     """Sound bound of |d qdot_r,i / dt| for every joint (docs/franka.md): y = pull + J^+ (v_r -
-    J pull), qdot_r = y / max(1, max_i |y_i| / cap_i) (:func:`scaling_lipschitz`; the identity,
-    1-Lipschitz, where ||y|| <= ||pull|| + ||J^+|| (||v_r|| + ||J|| ||pull||) stays within every
-    cap), with ||J^+|| <= :func:`pinv_bound`, the paper law's
-    ||v_r'|| <= vbar M (||J|| ||qdot|| + ||c'|| + |r'|) / r and ||pull'|| <= k_n ||qdot||.
-    d J^+/dt = (I - J^+ J) J'^T A^-1 - J^+ J' J^+ with A = J J^T + lam^2 I and I - J^+ J =
-    lam^2 (J^T J + lam^2 I)^-1, so ||d J^+/dt|| <= ||J'|| (kappa / (sigma_lo^2 + lam^2) +
-    ||J^+||^2), kappa = lam^2 / (sigma_lo^2 + lam^2) for a square J (``task_dim`` = n), else 1;
-    at sigma_lo = 0 the bound 2.25 ||J'|| / lam^2 is used. ``sigma_lo`` bounds sigma_min(J)
-    below on the whole region."""
+    J pull), qdot_r = y / max(1, max_i |y_i| / cap_i) (:func:`scaling_lipschitz`), with
+    ||J^+|| <= 1/(2 lambda), ||d J^+/dt|| <= 2.25 ||J'|| / lambda^2, the paper law's
+    ||v_r'|| <= vbar M (||x'|| + ||c'|| + |r'|) / r with ||x'|| <= ||J|| ||qdot||, and
+    ||pull'|| <= k_n ||qdot||.
+
+    With ``tip_speed`` (a bound of ||x'|| while e_v is in its funnel) the tighter forms are used
+    (docs/two-link.md): that ||x'||; ||J^+|| <= :func:`pinv_bound` of ``sigma_lo``, the lower
+    bound of sigma_min(J) on the region; d J^+/dt = (I - J^+ J) J'^T A^-1 - J^+ J' J^+ with
+    A = J J^T + lam^2 I and I - J^+ J = lam^2 (J^T J + lam^2 I)^-1, so ||d J^+/dt|| <= ||J'||
+    (kappa / (sigma_lo^2 + lam^2) + ||J^+||^2), kappa = lam^2 / (sigma_lo^2 + lam^2) for a
+    square J (``task_dim`` = n), else 1; and the scaling is the identity (1-Lipschitz) where
+    ||y|| <= ||pull|| + ||J^+|| (||v_r|| + ||J|| ||pull||) stays within every cap."""
     lam = ctl.dls_damping
     if lam <= 0:
         return {"bound": math.inf, "reason": "dls_damping = 0: J^+ is unbounded near singularities"}
@@ -124,17 +127,19 @@ def reference_rate_bound(ctl: Any, distances: np.ndarray, qd_bar: np.ndarray, jn
     pull = math.sqrt(qd_bar.size) * ctl.nullspace_speed if k_n > 0 else 0.0
     dpull = k_n * qd2
     v_r = ctl.psi.at_one * ctl.vbar
-    dv_r = ctl.vbar * m_psi * (jnorm * qd2 + dc_max + dr_max) / r_min
-    if sigma_lo > 0:
+    speed = jnorm * qd2 if tip_speed is None else tip_speed
+    dv_r = ctl.vbar * m_psi * (speed + dc_max + dr_max) / r_min
+    scaling = scaling_lipschitz(ctl)
+    if tip_speed is None:
+        jp, djp = 1.0 / (2 * lam), 2.25 * jdot / lam ** 2
+    else:
         jp = float(pinv_bound(sigma_lo, lam))
         inv = 1.0 / (sigma_lo ** 2 + lam ** 2)
         kappa = lam ** 2 * inv if task_dim == qd_bar.size else 1.0
         djp = jdot * (kappa * inv + jp ** 2) * (1 + 1e-12)
-    else:
-        jp, djp = 1.0 / (2 * lam), 2.25 * jdot / lam ** 2
+        if (pull + jp * (v_r + jnorm * pull)) * (1 + 1e-12) <= float(np.min(ctl.qdot_r_cap)):
+            scaling = 1.0
     dy = dpull + djp * (v_r + jnorm * pull) + jp * (dv_r + jdot * pull + jnorm * dpull)
-    y_max = (pull + jp * (v_r + jnorm * pull)) * (1 + 1e-12)
-    scaling = 1.0 if y_max <= float(np.min(ctl.qdot_r_cap)) else scaling_lipschitz(ctl)
     return {"bound": float(scaling * dy * (1 + 1e-9)), "jdot": jdot, "dv_r": dv_r,
             "pinv": jp, "pinv_rate": djp, "y_rate": dy}
 
@@ -155,12 +160,15 @@ def tube_rates(params: Any, f32_errors: tuple[float, float]) -> tuple[Any, float
 def arm_checks(case: Any, plant: Any, ctl: Any, params: Any, c0: np.ndarray, r0: float,
                f32_errors: tuple[float, float],
                region_of: Callable[[np.ndarray, Any], ArmRegion], *, damping: float,
-               law: str, model_class: dict[str, Any]) -> tuple[list[CheckResult], dict[str, Any]]:
+               law: str, model_class: dict[str, Any], tight: bool = True
+               ) -> tuple[list[CheckResult], dict[str, Any]]:
     """Every tracking check of ``plant`` driven by ``ctl`` along the tube ``params``.
 
     ``region_of(qd_bar, cb)`` gives the region for joint speeds |qdot_i| <= qd_bar_i and the
     tube's curvature bounds ``cb``; ``damping`` bounds the unmodelled viscous friction;
-    ``law`` and ``model_class`` are reported as they are.
+    ``law`` and ``model_class`` are reported as they are. ``tight``: bound the joint
+    reference's rate with the tighter forms of :func:`reference_rate_bound` (False: the first
+    forms, which the Franka's certificate was made with).
     """
     taubar, qdot_lim = plant.input_limit, plant.velocity_limit
     n = taubar.size
@@ -235,8 +243,13 @@ def arm_checks(case: Any, plant: Any, ctl: Any, params: Any, c0: np.ndarray, r0:
 
     # 5. the joint reference's acceleration: sound while x is in the tube, qdot in the funnel
     # (|qdot| <= qd_bar) and q in the region (jnorm); the checks above say whether those hold
+    # while e_v is in its funnel ||x'|| = ||s J J^+ v_r + s J (I - J^+ J) pull + J e_v|| <=
+    # Psi(1) vbar + lam/2 ||pull|| + ||J|| ||gamma|| (s <= 1, ||J J^+|| <= 1)
+    tip = (ctl.psi.at_one * ctl.vbar + 0.5 * lam * null + jnorm * float(np.linalg.norm(gamma_max))
+           ) * (1 + 1e-12) if tight else None
     ref = reference_rate_bound(ctl, col, qd_bar, jnorm, r_min, dc_max, dr_max,
-                               float(np.min(sig_lo)), enc.jac[0].shape[1])
+                               sigma_lo=float(np.min(sig_lo)), task_dim=enc.jac[0].shape[1],
+                               tip_speed=tip)
     a_r = ref["bound"]
 
     # 6. Stage II invariance (feas2 analogue) per joint and cell

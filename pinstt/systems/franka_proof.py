@@ -82,7 +82,7 @@ def arm_tracking(case: Any, params: Any, x0: np.ndarray, c0: np.ndarray, r0: flo
                    "disturbance_bound_N_per_axis": fbar, "damping": damping}
     return arm_checks(case, plant, ctl, params, c0, r0, f32_errors, region_of, damping=damping,
                       law="franka task-space (paper Stage I through J^+, Stage II per joint)",
-                      model_class=model_class)
+                      model_class=model_class, tight=False)
 
 
 def _mass_at(plant: Any, q: np.ndarray) -> np.ndarray:

@@ -35,9 +35,9 @@ from pinstt.systems.disturbance import Disturbance, disturbance_from_config
 
 N_JOINTS = 2
 GRAVITY = 9.81
-#: torque bound (N m) and joint speed bound (rad/s) by default: what the default arm's motors
-#: give; the tracking proof of docs/two-link.md goes through for them
-TAU_BAR = np.array([30.0, 15.0])
+#: torque bound (N m) and joint speed bound (rad/s) by default: what the default arm's geared
+#: motors give; the tracking proof of docs/two-link.md goes through for them
+TAU_BAR = np.array([100.0, 50.0])
 QDOT_BAR = 1.5
 #: the elbow branch every posture keeps: q2 in (0, pi) ("elbow left" seen from the base)
 Q_LOWER = np.array([-np.pi, 0.0])
@@ -52,11 +52,11 @@ SYSTEM_KEYS = {"model", "initial_state", "initial_joints", "substeps", "integrat
 #: the controller's defaults for this arm (keys of pinstt.systems.arm_control); J is square,
 #: so there is no redundancy for a posture term to hold
 DEFAULTS: dict[str, Any] = {
-    "v_bar": 0.4,                   # m/s, Stage I task-space speed bound
-    "speed_fraction": 0.8,          # alpha: |qdot_r,i| <= alpha qdot_bar
-    "p_v": 0.3,                     # rad/s, funnel start (<= (1 - alpha) qdot_bar)
-    "q_v": 0.2,                     # rad/s, funnel floor
-    "mu_v": 2.0,                    # 1/s, funnel decay
+    "v_bar": 0.2,                   # m/s, Stage I task-space speed bound
+    "speed_fraction": 0.9,          # alpha: |qdot_r,i| <= alpha qdot_bar
+    "p_v": 0.1,                     # rad/s, funnel (< (1 - alpha) qdot_bar keeps |qdot| < qdot_bar)
+    "q_v": 0.1,
+    "mu_v": 0.0,                    # 1/s: a constant funnel
     "dls_damping": 0.01,            # m, lambda of the damped least-squares inverse
     "nullspace_gain": 0.0,
     "nullspace_speed": 0.0,
@@ -72,7 +72,7 @@ class TwoLinkParams:
     masses: tuple[float, float] = (2.0, 1.0)
     com: tuple[float, float] = (0.25, 0.2)
     inertias: tuple[float, float] = (2.0 * 0.5 ** 2 / 12, 1.0 * 0.4 ** 2 / 12)
-    armature: tuple[float, float] = (0.05, 0.05)
+    armature: tuple[float, float] = (0.3, 0.3)
     gravity: float = GRAVITY
 
     @classmethod

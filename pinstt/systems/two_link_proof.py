@@ -30,7 +30,7 @@ from pinstt.certify.checks import CheckResult
 
 MODEL_CLASS_KEYS = ("payload_mass", "damping")
 #: each time cell's joint box is split this many times per joint for the enclosures
-SPLITS = 4
+SPLITS = 8
 #: outward padding (rad) of the angles computed in floating point (acos, atan2: < 1e-15)
 ANGLE_PAD = 1e-9
 
