@@ -36,8 +36,9 @@ class Robot:
         axes: the derived tube rates and funnel, the design step, the planner's reachability
         bound and the training's tracking terms are sized from them; False: the limits are in
         joint space and the tube's rates are stated by the case.
-    start_fraction: the largest e_x(0) training may give the tube's start when the law has no
-        velocity-level start condition of its own (None: the point-mass law's own bound).
+    start_fraction: training's constraint on the tube's start: the largest e_x(0) it may give
+        it, a number or ``"module:function"`` called with the case (None: the point-mass law's
+        own bound from the velocity limit and the funnel).
     joint_panels: the simulation figures show joint-space signals (torques, joint speed
         errors) rather than the signal's axes.
     input_unit, funnel_unit: units of the input and of the Stage II funnel, for figures.
@@ -50,7 +51,7 @@ class Robot:
     plant_keys: tuple[str, ...] | None = None
     per_agent: bool = False
     point_mass: bool = True
-    start_fraction: float | None = None
+    start_fraction: float | str | None = None
     joint_panels: bool = False
     input_unit: str = "m/s²"
     funnel_unit: str = "m/s"
@@ -68,7 +69,7 @@ ROBOTS: dict[str, Robot] = {r.model: r for r in (
           input_unit="N·m", funnel_unit="rad/s"),
     Robot("two_link", "pinstt.systems.two_link", "pinstt.systems.two_link_proof:two_link_tracking",
           plant_keys=_ARM_PLANT_KEYS + ("link_lengths", "link_masses"), point_mass=False,
-          start_fraction=0.9, joint_panels=True, input_unit="N·m", funnel_unit="rad/s",
+          start_fraction="pinstt.systems.arm:start_fraction", joint_panels=True, input_unit="N·m", funnel_unit="rad/s",
           schema={"link_lengths": _PAIR, "link_masses": _PAIR}),
 )}
 

@@ -193,3 +193,30 @@ class TorqueArm:
         from pinstt.systems.arm_control import ArmTubeController
 
         return ArmTubeController.from_config(controller_cfg, self, self.controller_defaults)
+
+
+#: slack kept below the start where the velocity error would reach the funnel, as the point-mass
+#: law's start fraction keeps (pinstt.tube.train.start_fraction)
+START_SLACK = 1.2
+
+
+def start_fraction(case: Any) -> float:
+    """Largest e_x(0) = ||x0 - c(0)|| / r(0) for which an arm at rest at its start posture
+    begins with its joint velocity error inside the funnel: |qdot_r,i(0)| <= Psi(e) vbar
+    ||row_i of J^+(q0)|| < p_v,i, with START_SLACK to spare (the proof's initial_velocity check);
+    capped at 0.9 (training's own share for the start)."""
+    from pinstt.case.robots import load, robot
+
+    declared = robot(case.system["model"])
+    keys = declared.plant_keys or tuple(case.system)
+    plant = load(declared.plant).from_config(
+        {k: v for k, v in case.system.items() if k in keys}, {})
+    ctl = plant.make_controller(case.controller)
+    from pinstt.systems.arm_control import damped_pinv
+
+    _, jac = plant.kin.position_jacobian(plant.q0)
+    rows = np.linalg.norm(damped_pinv(jac, ctl.dls_damping)[0], axis=1)      # (n,)
+    need = float(np.min(ctl.funnel.p_v / np.maximum(rows * ctl.vbar, 1e-300))) / START_SLACK
+    if need >= ctl.psi.at_one:
+        return 0.9
+    return float(min(0.9, ctl.psi.constants().inverse(np.array(need))))

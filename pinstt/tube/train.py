@@ -97,12 +97,13 @@ def start_fraction(case: CaseConfig, dim: int) -> float:
     velocity keeps the initial velocity error inside the funnel: |v0_i| + Psi(e) vbar_i < p_v,i
     (Theorem 4.1's ``|e_v(0)| < p_v``). 1.0 for models without a velocity-level funnel."""
     from pinstt.case.config import per_axis
+    from pinstt.case.robots import load, robot
     from pinstt.certify.psi import make_psi
-
-    from pinstt.case.robots import robot
 
     system, ctrl = case.system, case.controller
     declared = robot(system["model"])
+    if isinstance(declared.start_fraction, str):   # the robot's own constraint
+        return float(load(declared.start_fraction)(case))
     if declared.start_fraction is not None or "velocity_limit" not in system:
         return declared.start_fraction or 0.9
     if ctrl.get("law", "feedforward") == "feedforward":  # zeta = max(e_x(0), 1/kappa)
