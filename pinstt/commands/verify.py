@@ -50,6 +50,10 @@ def tracking_line(v: Verification) -> str:
         extra = f"; proven |dv_r/dt| <= {max(a_r):.4g}" if a_r else ""
         from pinstt.certify.tracking import start_set_line
 
+        model = v.tracking.get("model_class")   # an arm's proof states its own model class
+        if isinstance(model, dict):
+            about = ", ".join(f"{k} {val}" for k, val in model.items())
+            return f"tracking: PROVEN ({law} law, dt = {v.tracking.get('dt')} s, model class {about})"
         return (f"tracking: PROVEN ({law} law, dt = {v.tracking.get('dt')} s, model class "
                 f"wbar = {v.tracking.get('w_bar')}, mass ratio {v.tracking.get('mass_ratio')}{extra})"
                 f"\n  {start_set_line(v.tracking.get('start_set'))}")
