@@ -7,7 +7,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from pinstt.systems.registry import find
+from pinstt.case.robots import find
 
 
 def plan_stated(settings: Mapping[str, Any]) -> bool:

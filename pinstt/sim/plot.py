@@ -24,11 +24,11 @@ from matplotlib.patches import Circle, Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
+from pinstt.case.robots import Robot, find
 from pinstt.errors import ArtifactError
 from pinstt.files.artifacts import atomic_path
 from pinstt.sim.mcap_log import read_metadata, read_topics
 from pinstt.sim.regions import ROLE_COLORS, ROLE_LABELS, role_name
-from pinstt.case.robots import ROBOTS, find
 
 _TOPICS = ("/state", "/control", "/funnel", "/tube", "/margin")
 #: trajectory colours, one per agent, apart from the regions' red, green, blue and orange
@@ -174,7 +174,7 @@ class RunLog:
         plant = meta.get("plant")
         # the robot's declared panels and units (a model this pinstt does not know: the signal's)
         declared = find(plant.get("model")) if isinstance(plant, dict) else None
-        declared = declared or ROBOTS["double_integrator"]
+        declared = declared or Robot("", "")             # every default: the signal's panels
         self.arm = declared.joint_panels
         self.input_unit, self.funnel_unit = declared.input_unit, declared.funnel_unit
         dq = [msg.get("dq") if isinstance(msg, dict) else None for _, msg in topics["/state"]]
