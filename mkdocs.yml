@@ -21,6 +21,8 @@ nav:
   - The controller on a robot: controller-on-robot.md
   - Running on a cluster: cluster.md
   - The Franka arm: franka.md
+  - The two-link arm: two-link.md
+  - Adding a robot: adding-a-robot.md
   - Baselines: comparison.md
   - Architecture: architecture.md
   - Benchmarks: benchmarks.md
