@@ -204,9 +204,9 @@ def _still_tube(c: tuple[float, float], r: float):  # noqa: ANN202 - TubeNet
 
 
 def _verify(tmp_path, c: tuple[float, float], r: float, payload: float = 0.2):  # noqa: ANN001, ANN202
-    from pinstt.config import load_case
+    from pinstt.case.config import load_case
     from pinstt.stl import parse_file
-    from pinstt.tube.verify import verify_tube
+    from pinstt.certify.verify import verify_tube
 
     (tmp_path / "arm.stl").write_text(ARM_SPEC.format(x=c[0], y=c[1]))
     (tmp_path / "arm.yaml").write_text(ARM_CASE.format(x=c[0], y=c[1], payload=payload))
@@ -227,7 +227,7 @@ def test_the_proof_goes_through_where_the_per_joint_condition_holds(tmp_path) ->
 
 def test_a_tube_beyond_the_reach_is_not_proven_with_its_shortfall(tmp_path) -> None:  # noqa: ANN001
     """A tube reaching past l1 + l2 = 0.9 m fails joint_box by how far it reaches beyond."""
-    from pinstt.tube.certificate import tracking_verdict
+    from pinstt.certify.certificate import tracking_verdict
 
     v, checks = _verify(tmp_path, (0.0, 0.85), 0.08)
     assert not v.tracking_proven
