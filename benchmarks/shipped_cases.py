@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT))
 
 from pinstt.baselines.ours import stage_seconds  # noqa: E402
 CASES = ["quadrotor", "stlcg-1", "stlcg-2", "stlfrag-1", "stlfrag-2", "omnibot", "formation",
-         "franka", "narrow-passage"]
+         "franka", "narrow-passage", "two-link"]
 HEADER = ("| case | plan s | train s | verify s | STL margin (m) | tracking | proven max "
           "\\|dv_r/dt\\| | scenarios | tube exits | min tube margin (m) | max \\|u\\|/ū | "
           "funnel exits |")

@@ -46,6 +46,7 @@ def documented_verdicts() -> dict[str, bool]:
 def test_the_results_table_lists_every_shipped_case() -> None:
     assert set(documented_verdicts()) == set(shipped_cases())
     assert documented_verdicts()["franka"] is False  # the arm's tracking is not proven
+    assert documented_verdicts()["two-link"] is True  # the two-link arm's is (docs/two-link.md)
 
 
 @pytest.fixture(scope="module")

@@ -278,6 +278,9 @@ def controller_sources(net: NetParams, controller: Any,
     if not arm and controller.funnel.dim != net.dim:
         raise ArtifactError(f"the controller has {controller.funnel.dim} axes but the tube "
                             f"{net.dim}")
+    if arm and net.dim != 3:  # arm_law's J J^T inverse is the 3 x 3 one
+        raise ArtifactError(f"the C controller covers arms with a 3-D task space; this tube's "
+                            f"is {net.dim}-D (run the Python controller: --controller python)")
     law = arm_law(controller) if arm else point_mass_law(controller)
     source = "\n".join([_PRELUDE, MATH_SOURCE, tube_source(net), _TUBE_API, law,
                         _ARM_API if arm else _POINT_MASS_API,
