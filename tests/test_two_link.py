@@ -240,3 +240,15 @@ def test_an_unknown_payload_too_heavy_breaks_feas2(tmp_path) -> None:  # noqa: A
     v, checks = _verify(tmp_path, (0.5, 0.45), 0.06, payload=8.0)
     assert not v.tracking_proven and not checks["feas2"].passed
     assert max(checks["feas2"].detail["payload_gravity_bound"]) > 10.0
+
+
+def test_the_c_controller_refuses_a_planar_arm() -> None:
+    """The generated C law inverts a 3 x 3 J J^T: a 2-D task space is refused, not miscompiled."""
+    from pinstt.ccode.source import controller_sources
+    from pinstt.errors import ArtifactError
+
+    plant = from_config({"model": "two_link", "initial_state": [0.5, 0.3]})
+    net = _still_tube((0.5, 0.3), 0.05).params()
+    with pytest.raises(ArtifactError, match="3-D task space"):
+        controller_sources(net, plant.make_controller({}),
+                           {"float32_error_bound": 0.0, "pinstt_version": "0"})
