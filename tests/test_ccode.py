@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pinstt.case.robots import robot
 from pinstt.ccode import mathlib
 from pinstt.ccode.agreement import input_difference_bound
 from pinstt.ccode.build import CompiledController, compile_shared, find_compiler
@@ -36,7 +37,16 @@ from pinstt.control.loop import Measurement, TubeSample
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = ROOT / "specs"
-SHIPPED = sorted(p.stem for p in SPECS.glob("*.yaml"))
+
+
+def _c_law_covers(name: str) -> bool:
+    """Whether the generated C law covers the case: a point mass, or an arm with a 3-D task
+    space (the planar arm's is refused, tests/test_two_link.py)."""
+    case, spec = load_case_and_spec(SPECS / f"{name}.yaml")
+    return robot(case.system["model"]).point_mass or spec.layout.dim == 3
+
+
+SHIPPED = sorted(p.stem for p in SPECS.glob("*.yaml") if _c_law_covers(p.stem))
 PROVENANCE = {"pinstt_version": "test", "case": "test"}
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler (cc)")

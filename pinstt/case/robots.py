@@ -34,8 +34,9 @@ class Robot:
     per_agent: the signal is several agents' positions, ``system.dim`` per agent.
     point_mass: the limits (``velocity_limit``, ``acceleration_limit``) bound the signal's own
         axes: the derived tube rates and funnel, the design step, the planner's reachability
-        bound and the training's tracking terms are sized from them; False: the limits are in
-        joint space and the tube's rates are stated by the case.
+        bound and the training's tracking terms are sized from them, and the controller's
+        defaults are the case settings'; False: the limits are in joint space, the tube's rates
+        are stated by the case and the controller keeps the plant's own defaults.
     start_fraction: training's constraint on the tube's start: the largest e_x(0) it may give
         it, a number or ``"module:function"`` called with the case (None: the point-mass law's
         own bound from the velocity limit and the funnel).
