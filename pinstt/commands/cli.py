@@ -14,6 +14,7 @@ a stage's outputs land together (pinstt.files.outputs.OutputSet), and the messag
 from __future__ import annotations
 
 import argparse
+import importlib
 import signal
 import sys
 from collections.abc import Sequence
@@ -38,6 +39,7 @@ COMMANDS = {
     "inspect": "inspect",
     "derive": "derive",
     "sweep-report": "sweep_report",
+    "completion": "completion",
 }
 
 _HELP = {
@@ -54,6 +56,7 @@ _HELP = {
     "inspect": "print an artifact's metadata and its chain back to the spec",
     "derive": "a case with settings overridden -> its settings file and spec copy",
     "sweep-report": "the results table of a sweep (config/sweep.yaml) -> TSV, printed",
+    "completion": "print a shell completion script (bash or zsh) for pinstt",
 }
 
 
@@ -73,6 +76,8 @@ examples:
   snakemake --cores 2 artifacts/door/verified.onnx build and certify it (the workflow)
   pinstt inspect artifacts/door/verified.onnx      what a tube was made from, and its certificate
   pinstt COMMAND --help                            the arguments of one command
+  pinstt completion bash > ~/.local/share/bash-completion/completions/pinstt
+                                                   tab completion (bash or zsh)
 
 exit codes:
   0    ok
@@ -88,8 +93,10 @@ exit codes:
 documentation: README.md and docs/ (docs/tutorial.md to start)"""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser, with each sub-command's arguments loaded lazily on demand."""
+def build_parser(full: bool = False) -> argparse.ArgumentParser:
+    """The argument parser, with each sub-command's arguments loaded lazily on demand, or with
+    ``full``, every sub-command's arguments at once (shell completion: imports each command;
+    one whose optional packages are missing is listed without its arguments)."""
     parser = argparse.ArgumentParser(
         prog="pinstt", formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG,
         description="Compile STL task specifications into verified spatiotemporal tubes and\n"
@@ -98,7 +105,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print the version and the artifact formats it reads, then exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        sub.add_parser(name, help=_HELP[name], add_help=False)
+        if not full:
+            sub.add_parser(name, help=_HELP[name], add_help=False)
+            continue
+        command = sub.add_parser(name, help=_HELP[name], description=_HELP[name])
+        try:
+            importlib.import_module(f"pinstt.commands.{COMMANDS[name]}").add_arguments(command)
+        except ModuleNotFoundError:  # an extra that is not installed
+            pass
     return parser
 
 
