@@ -54,6 +54,19 @@ def test_citation_and_license_ship_with_the_metadata():
     assert project["requires-python"] and project["classifiers"] and project["authors"]
 
 
+def test_the_package_metadata_names_real_classifiers_and_the_citations_urls():
+    from trove_classifiers import classifiers
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert [c for c in project["classifiers"] if c not in classifiers] == []
+    urls = project["urls"]
+    assert {"Homepage", "Documentation", "Repository", "Issues", "Changelog"} <= set(urls)
+    citation = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert urls["Repository"] == citation["repository-code"]
+    assert urls["Documentation"] == citation["url"]
+    assert urls["Changelog"].endswith("/CHANGELOG.md") and urls["Issues"].endswith("/issues")
+
+
 def test_every_public_name_is_documented_and_importing_pinstt_stays_light():
     """pinstt.__all__ is the API page's list; ``import pinstt`` loads no numpy or onnxruntime."""
     api = (ROOT / "docs" / "api.md").read_text()
