@@ -346,9 +346,25 @@ def _agent_color(run: RunLog, g: int) -> str:
     return _AGENT_COLORS[g % len(_AGENT_COLORS)]
 
 
+def shown_numbers(run: RunLog) -> dict[str, float]:
+    """The numbers the figures of :func:`plot_run` print, unrounded: the tube's radius range,
+    the run's min margin, the first rollout's max |u_i|/ubar_i, and (a log with joint speeds)
+    the max |q_dot|; docs/figures/manifest.json records them to check the figures against."""
+    numbers = {"tube_radius_min": float(run.agent_r.min()),
+               "tube_radius_max": float(run.agent_r.max()),
+               "min_margin": float(run.margin_min.min())}
+    limit = run.input_limit
+    if limit.size in (1, run.u.shape[2]) and np.all(limit > 0):
+        numbers["max_input_ratio"] = float((np.abs(run.u[:, 0, :]) / limit).max())
+    if run.dq is not None:
+        numbers["max_joint_speed"] = float(np.abs(run.dq).max())
+    return numbers
+
+
 def _radius_text(run: RunLog) -> str:
     """``r 0.021-0.030 m``: the range of the tube's radius, for titles."""
-    return f"tube radius {run.agent_r.min():.3g}–{run.agent_r.max():.3g} m"
+    shown = shown_numbers(run)
+    return f"tube radius {shown['tube_radius_min']:.3g}–{shown['tube_radius_max']:.3g} m"
 
 
 def _spacetime(run: RunLog, path: Path) -> Path:
@@ -578,8 +594,8 @@ def _tube_panel(ax: Any, run: RunLog) -> None:
                     label=f"||{run.agent_names[g]} - c||")
         ax.plot(run.t, run.agent_r.min(axis=1), "r--", linewidth=0.9, label="tube radius r(t)")
     ax.set_ylim(bottom=0.0)
-    ax.set_title(f"distance from the tube's centre (min margin {run.margin_min.min():.3g} m)",
-                 fontsize=10)
+    margin = shown_numbers(run)["min_margin"]
+    ax.set_title(f"distance from the tube's centre (min margin {margin:.3g} m)", fontsize=10)
     ax.set_ylabel("distance [m]")
 
 
@@ -664,8 +680,8 @@ def _arm_signals(run: RunLog, path: Path) -> Path:
     if run.dq is not None:
         for j in range(run.dq.shape[2]):
             ax.plot(t, run.dq[:, first, j], color=colors[j], linewidth=0.8, label=f"q̇{j + 1}")
-        ax.set_title(f"joint speeds ({_first_rollout(run)}), max |q̇| = {np.abs(run.dq).max():.3g} rad/s",
-                     fontsize=10)
+        ax.set_title(f"joint speeds ({_first_rollout(run)}), max |q̇| = "
+                     f"{shown_numbers(run)['max_joint_speed']:.3g} rad/s", fontsize=10)
     else:
         ax.set_title("joint speeds: not in this log (older pinstt)", fontsize=10)
     if qlim is not None:
@@ -683,8 +699,8 @@ def _arm_signals(run: RunLog, path: Path) -> Path:
                  joints == list(range(joints[0], joints[-1] + 1)) else
                  ("joint " if len(joints) == 1 else "joints ") + ", ".join(map(str, joints)))
         _limit_lines(ax, lim, f"±τ̄ = {lim:g}, {which}", styles[i % len(styles)])
-    ratio = np.abs(run.u[:, first, :]) / run.input_limit
-    ax.set_title(f"joint torques ({_first_rollout(run)}), max |τ_i|/τ̄_i = {ratio.max():.2f}", fontsize=10)
+    ratio = shown_numbers(run).get("max_input_ratio", float("nan"))
+    ax.set_title(f"joint torques ({_first_rollout(run)}), max |τ_i|/τ̄_i = {ratio:.2f}", fontsize=10)
     ax.set_ylabel("torque [N·m]")
     _headroom(ax, bottom=0.35)
     _legend(ax, ncol=4, loc="lower center")
