@@ -155,6 +155,7 @@ def case_figures(case: str, out: Path, specs: Path, artifacts: Path,
     """Draw the case's three figures from its nominal run; their manifest entries."""
     from pinstt.sim.plot import plot_run
 
+    print(f"{case}: simulating the nominal run and drawing its figures", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         log, numbers = case_run(case, specs, artifacts, Path(tmp))
         paths = plot_run(log, out)

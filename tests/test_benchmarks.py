@@ -22,7 +22,7 @@ SMOKE: dict[str, list[str]] = {
     "compare_methods": ["--tasks", "stlcg-1", "--artifacts", "{art}"],
     "control_speed": ["--cases", "quadrotor", "--artifacts", "{art}", "--steps", "64",
                       "--rollouts", "8", "--repeats", "1"],
-    "figures": ["--cases", "quadrotor", "--artifacts", "{art}", "--out", "{tmp}/figures"],
+    "figures": ["--cases", "quadrotor", "--tasks", "--artifacts", "{art}", "--out", "{tmp}/figures"],
     "hostile_inputs": [],
     "new_tasks": ["--tasks", "1", "--keep", "{tmp}/tasks"],
     "scaling": ["--horizons", "20", "--agents", "1", "--keep", "{tmp}/scaling"],

@@ -1,16 +1,20 @@
 """Every shipped case builds certified from nothing, as a user builds it, with the verdicts the
-shipped-cases table of docs/benchmarks.md states.
+shipped-cases table of docs/benchmarks.md states, and the docs' figures still show its tubes.
 
 A fresh copy of the workflow (workflow/, config/, specs/) with no artifacts runs
 ``snakemake --cores 2 artifacts/<case>/verified.onnx`` for every case of specs/ (a few minutes
 on 2 cores); then each certificate must have its tube part certified and the tracking verdict
-of that table (PROVEN, or not proven for the arm), and ``pinstt verify`` must agree.
+of that table (PROVEN, or not proven for the arm), and ``pinstt verify`` must agree; and
+``benchmarks/figures.py --check`` recomputes the numbers of every docs figure from these fresh
+tubes and compares them with docs/figures/manifest.json.
 """
 
 from __future__ import annotations
 
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -76,3 +80,12 @@ def test_shipped_case_is_certified_with_the_documented_verdict(built: Path, case
                    f"artifacts/{case}/tube.npz", "-o", f"artifacts/{case}/again.json", "--quiet",
                    *(["--require-tracking"] if proven else []))
     assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
+
+
+def test_the_docs_figures_match_the_freshly_built_tubes(built: Path) -> None:
+    """Each docs figure's numbers, recomputed from this build, are the manifest's (within its
+    tolerance): else rerun ``python benchmarks/figures.py`` and commit the figures."""
+    check = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "figures.py"), "--check",
+                            "--artifacts", str(built / "artifacts")], capture_output=True,
+                           text=True, timeout=900, check=False)
+    assert check.returncode == 0, check.stdout[-4000:] + check.stderr[-3000:]
