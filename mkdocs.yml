@@ -27,6 +27,7 @@ nav:
   - Architecture: architecture.md
   - Benchmarks: benchmarks.md
   - Python API: api.md
+  - Working on pinstt: contributing.md
 markdown_extensions:
   - tables
   - admonition
