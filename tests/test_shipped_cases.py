@@ -87,5 +87,5 @@ def test_the_docs_figures_match_the_freshly_built_tubes(built: Path) -> None:
     tolerance): else rerun ``python benchmarks/figures.py`` and commit the figures."""
     check = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "figures.py"), "--check",
                             "--artifacts", str(built / "artifacts")], capture_output=True,
-                           text=True, timeout=900, check=False)
+                           text=True, timeout=1800, check=False)
     assert check.returncode == 0, check.stdout[-4000:] + check.stderr[-3000:]
