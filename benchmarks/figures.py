@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from pinstt import __version__  # noqa: E402
-from pinstt.artifacts import write_json  # noqa: E402
+from pinstt.files.artifacts import write_json  # noqa: E402
 
 OUT = ROOT / "docs" / "figures"
 MANIFEST = "manifest.json"
@@ -112,7 +112,7 @@ def case_run(case: str, specs: Path, artifacts: Path, folder: Path) -> tuple[Pat
     from pinstt.sim.plot import RunLog, shown_numbers
 
     log = folder / f"{case}.mcap"
-    run = subprocess.run([sys.executable, "-m", "pinstt.cli", "simulate", "--case",
+    run = subprocess.run([sys.executable, "-m", "pinstt.commands.cli", "simulate", "--case",
                           str(specs / f"{case}.yaml"), "--tube",
                           str(artifacts / case / "verified.onnx"), "-o", str(log),
                           "--rollouts", "1", "--quiet"], cwd=specs.parent, capture_output=True,

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from pinstt.cli import COMMANDS, main
+from pinstt.commands.cli import COMMANDS, main
 
 
 @pytest.mark.parametrize("shell", ["bash", "zsh"])
@@ -30,7 +30,7 @@ def test_an_unknown_shell_is_refused_with_the_choices(capsys):
 
 @pytest.mark.skipif(shutil.which("bash") is None, reason="no bash on this machine")
 def test_bash_completes_a_sub_command_and_its_options_and_paths(tmp_path):
-    script = subprocess.run([sys.executable, "-m", "pinstt.cli", "completion", "bash"],
+    script = subprocess.run([sys.executable, "-m", "pinstt.commands.cli", "completion", "bash"],
                             check=True, capture_output=True, text=True).stdout
     (tmp_path / "pinstt.bash").write_text(script)
     (tmp_path / "door.yaml").write_text("")

@@ -40,7 +40,7 @@ def complete_paths(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the completion script of the whole `pinstt` command for ``args.shell``."""
-    from pinstt.cli import build_parser
+    from pinstt.commands.cli import build_parser
 
     parser = build_parser(full=True)
     complete_paths(parser)
