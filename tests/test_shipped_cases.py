@@ -30,10 +30,12 @@ def shipped_cases() -> list[str]:
                   if (ROOT / "specs" / f"{p.stem}.stl").exists())
 
 
-def documented_verdicts() -> dict[str, bool]:
-    """{case: tracking proven} from the "Results of the shipped cases" table (docs/benchmarks.md)."""
-    text = (ROOT / "docs" / "benchmarks.md").read_text()
-    section = text.split("## Results of the shipped cases", 1)[1].split("\n## ", 1)[0]
+def documented_verdicts(page: str = "docs/benchmarks.md",
+                        heading: str = "## Results of the shipped cases") -> dict[str, bool]:
+    """{case: tracking proven} from a shipped-cases table: docs/benchmarks.md's results, or the
+    README's "Shipped cases" (a row may name several cases, "stlcg-1, stlcg-2")."""
+    text = (ROOT / page).read_text()
+    section = text.split(heading, 1)[1].split("\n## ", 1)[0]
     # a cell may hold an escaped pipe (\\|dv_r/dt\\|): not a column boundary
     header, *rows = [line.replace("\\|", "¦") for line in section.splitlines()
                      if line.startswith("| ")]
@@ -43,14 +45,21 @@ def documented_verdicts() -> dict[str, bool]:
     for line in rows:
         cells = [c.strip() for c in line.strip("|").split("|")]
         if len(cells) == len(columns):
-            verdicts[cells[case]] = cells[tracking].startswith("PROVEN")
+            for name in cells[case].split(","):
+                verdicts[name.strip()] = cells[tracking].startswith("PROVEN")
     return verdicts
+
+
+def readme_verdicts() -> dict[str, bool]:
+    """{case: tracking proven} from the README's "Shipped cases" table."""
+    return documented_verdicts("README.md", "## Shipped cases")
 
 
 def test_the_results_table_lists_every_shipped_case() -> None:
     assert set(documented_verdicts()) == set(shipped_cases())
     assert documented_verdicts()["franka"] is False  # the arm's tracking is not proven
     assert documented_verdicts()["two-link"] is True  # the two-link arm's is (docs/two-link.md)
+    assert readme_verdicts() == documented_verdicts()  # the README's table says the same
 
 
 @pytest.fixture(scope="module")
