@@ -79,6 +79,33 @@ def test_a_recurrence_gets_a_smooth_plan(tmp_path: Path) -> None:
     satisfies_finely(spec, result)
 
 
+#: a recurrence with room: A and B 3.4 m apart, 25 s windows (about 0.3 m/s needed)
+LOOSE_RECURRENCE = """signal x, y
+horizon 75
+region A = ball([0, 0], 0.6)
+region B = ball([2.77, 1.93], 0.6)
+spec G[0,50] (F[0,25] A & F[0,25] B)
+"""
+
+
+def test_a_smooth_plan_keeps_its_acceleration_low_and_changes_it_rarely(tmp_path: Path) -> None:
+    """The tube fitted to the plan must keep within the tracking proof's acceleration budget,
+    so a plan with room uses little of its limit (not bang-bang at the limit), and bends at
+    few knots (each change of acceleration is a corner the tube's network must resolve)."""
+    case, spec = make_case(tmp_path, LOOSE_RECURRENCE, "plan: {time_limit: 60}\n")
+    result = plan(spec, case)
+    assert result.encoding == "smooth"
+    satisfies_finely(spec, result)
+    assert np.all(result.peak_acceleration <= 0.6 * result.amax)
+    pieces = result.segments
+    mids = (np.arange(pieces) + 0.5) * result.kappa
+    acc = np.diff(result.v, axis=0) / result.dt
+    a = np.stack([np.interp(mids, result.t[:-1] + result.dt / 2, acc[:, d])
+                  for d in range(acc.shape[1])], 1)
+    changes = int(np.sum(np.any(np.abs(np.diff(a, axis=0)) > 1e-3 * result.amax, axis=1)))
+    assert changes <= pieces // 4
+
+
 def test_the_rest_to_rest_encoding_alone_cannot_plan_the_recurrence(tmp_path: Path) -> None:
     case, spec = make_case(tmp_path, RECURRENCE,
                            "plan: {time_limit: 10, pieces: 0, segments: [2, 4, 8]}\n")

@@ -33,6 +33,7 @@ These are sufficient conditions, so a solution satisfies the task in continuous 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -41,6 +42,9 @@ from pinstt.plan.boolean import FormulaEncoder
 from pinstt.plan.encoding import Problem
 from pinstt.plan.geometry import Polytope, norm_directions
 from pinstt.plan.milp import Model
+
+#: the second smoothing program may use this much more than the smallest peak acceleration
+PEAK_SLACK = 1.25
 
 #: an element of the grid: ("at", j) the instant j D, ("piece", j) the piece [(j-1) D, j D]
 Element = tuple[str, int]
@@ -203,24 +207,52 @@ class SplineEncoding(FormulaEncoder):
                 self.m.row(terms, hi=float(b) + big)
 
     # ---------------------------------------------------------------- solution
+    def _second(self, j: int, d: int) -> dict[int, float]:
+        """``D^2`` times the acceleration of piece j on axis d, as {variable: weight}."""
+        return {self.P[j + 1][d]: 1.0, self.P[j][d]: -2.0, self.P[j - 1][d]: 1.0}
+
+    def _bound_abs(self, terms: dict[int, float], u: int) -> None:
+        """Rows ``|sum terms| <= u``."""
+        self.m.row({**terms, u: -1.0}, hi=0.0)
+        self.m.row({**{k: -c for k, c in terms.items()}, u: -1.0}, hi=0.0)
+
     def smoothest(self, values: np.ndarray, time_limit: float) -> np.ndarray:
-        """A solution with the same switches as ``values`` whose accelerations are smallest
-        (sum over pieces and axes of |a|, a linear program): the first point HiGHS finds
-        changes its acceleration on almost every piece, which the tube would have to follow.
-        ``values`` itself when the program does not solve in time."""
-        m, dim = self.m, self.p.x0.size
+        """A solution with the same switches as ``values`` that a tube follows easily, by two
+        linear programs with the binaries held: (1) the smallest peak |acceleration| per axis;
+        (2) with the peak held within PEAK_SLACK of that, the fewest and smallest changes of
+        acceleration (sum over knots and axes of |a_j - a_{j-1}|). The first point HiGHS finds
+        changes its acceleration on almost every piece and uses the whole acceleration limit at
+        each change; the tube fitted to it overshoots that limit where the plan bends, and the
+        tracking proof bounds the tube's acceleration. ``values`` (or the first program's point)
+        when a program does not solve in time."""
+        m, dim, N = self.m, self.p.x0.size, self.N
         marks = len(m.lower)
+        start = time.perf_counter()
+        peak = [m.var(0.0) for _ in range(dim)]
+        for j in range(1, N + 1):
+            for d in range(dim):
+                self._bound_abs(self._second(j, d), peak[d])
+        padded = np.concatenate([values, np.zeros(len(m.lower) - marks)])
+        sol = m.solve(time_limit, cost={u: 1.0 for u in peak}, fixed=padded)
+        if sol.values is None:
+            return values
+        first = sol.values
+        for d in range(dim):   # the peak found, with room for the second program
+            m.upper[peak[d]] = PEAK_SLACK * float(first[peak[d]]) + 1e-9 * self.D ** 2
         cost: dict[int, float] = {}
-        for j in range(1, self.N + 1):
+        for j in range(2, N + 1):
             for d in range(dim):
                 u = m.var(0.0)
                 cost[u] = 1.0
-                second = {self.P[j + 1][d]: 1.0, self.P[j][d]: -2.0, self.P[j - 1][d]: 1.0}
-                m.row({**second, u: -1.0}, hi=0.0)
-                m.row({**{k: -c for k, c in second.items()}, u: -1.0}, hi=0.0)
-        start = np.concatenate([values, np.zeros(len(m.lower) - marks)])
-        sol = m.solve(time_limit, cost=cost, fixed=start)
-        return sol.values[:marks] if sol.values is not None else values
+                jerk = dict(self._second(j, d))
+                for k, c in self._second(j - 1, d).items():
+                    jerk[k] = jerk.get(k, 0.0) - c
+                self._bound_abs(jerk, u)
+        left = time_limit - (time.perf_counter() - start)
+        padded = np.concatenate([first, np.zeros(len(m.lower) - len(first))])
+        sol = m.solve(max(0.05, left), cost=cost, fixed=padded)
+        best = sol.values if sol.values is not None else first
+        return best[:marks]
 
     def control_points(self, values: np.ndarray) -> np.ndarray:
         """The solution's control points (N + 2, dim)."""
