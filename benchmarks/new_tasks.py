@@ -375,6 +375,8 @@ def run_task(task: Task, folder: Path, python: str) -> Result:
     out.mkdir(exist_ok=True)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    # Python's bytecode cache on, as a user has it (without it every process recompiles pinstt)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     pinstt = [python, "-c", "import sys; from pinstt.commands.cli import main; sys.exit(main())"]
     rc, text, wall, cpu = _run(pinstt + ["plan", "--case", str(case), "-o",
                                          str(out / "plan.npz"), "--quiet"], env)

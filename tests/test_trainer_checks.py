@@ -79,13 +79,16 @@ def test_a_tube_that_misses_a_check_by_a_margin_is_trained_on_until_it_passes(
 
 def test_training_checks_the_tube_part_then_tracking_with_the_verifiers_numbers(
         tmp_path: Path) -> None:
-    """Training's own run of the checks is the verifier's, to the bit, on what tube.npz stores."""
+    """Training's own run of the checks is the verifier's sound checks, to the bit, on what
+    tube.npz stores (all but the falsification search, which only verify runs)."""
     spec, case, coll = _stlfrag2(tmp_path)
     net, report = train(spec, case, coll, progress=False)
     v, short = trainer_checks.candidate_checks(net, spec, case)
     full = verify_tube(net.params(), spec, case)
     assert short == [] and full.passed and full.tracking_proven
-    assert [(c.name, c.margin) for c in v.checks] == [(c.name, c.margin) for c in full.checks]
+    sound = [(c.name, c.margin) for c in full.checks if c.name != "falsification"]
+    assert [(c.name, c.margin) for c in v.checks] == sound
+    assert "falsification" in {c.name for c in full.checks}
     tube_only = verify_tube(net.params(), spec, case, tracking=False)
     assert {c.part for c in tube_only.checks} == {"tube"}
     joined = verify_tracking(net.params(), spec, case, tube_only)

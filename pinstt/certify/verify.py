@@ -78,10 +78,13 @@ def _proof_check(name: str, description: str, result: Any, lower: bool) -> Check
 
 
 def verify_tube(net: Network, spec: ir.Spec, case: CaseConfig, *,
-                max_cells: int = 200_000, tracking: bool = True) -> Verification:
+                max_cells: int = 200_000, tracking: bool = True,
+                cross_checks: bool = True) -> Verification:
     """Run every check of the certificate for ``net`` against ``spec`` and ``case``; with
     ``tracking=False`` the tube part only (what ``pinstt train`` checks first, before the
-    tracking part with :func:`verify_tracking`)."""
+    tracking part with :func:`verify_tracking`). ``cross_checks=False`` leaves out the
+    falsification search and the paper's condition (train's own run: neither is a proof, and a
+    search in a tube whose sound checks pass finds nothing they did not bound)."""
     from pinstt.certify.sanity import check_network
     check_network(net, spec, f"tube checked against {case.path}")  # shape, horizon, finite weights: before any proof
     tube = case.tube
@@ -143,6 +146,9 @@ def verify_tube(net: Network, spec: ir.Spec, case: CaseConfig, *,
         tracking_part, tracking_summary = _tracking(case, spec, params, x0, c[0], float(r[0]),
                                                     dc[0], float(dr[0]), l_c, l_r, f32_errors)
 
+    if not cross_checks:
+        return Verification(checks + tracking_part, {}, tol, spacing, inflation, cells,
+                            np.asarray(signal.lo), grid, tracking_summary)
     from pinstt.certify.falsify import falsify
 
     fals = falsify(net, spec, grid_spacing=spacing, l_c=l_c, l_r=l_r, r_min=r_d)

@@ -112,12 +112,13 @@ def proof_applies(case: CaseConfig) -> bool:
 
 def candidate_checks(net: Any, spec: ir.Spec, case: CaseConfig
                      ) -> tuple[Verification, list[Shortfall]]:
-    """The verifier's checks on ``net``: the tube part; then, when it holds and the case's
+    """The verifier's sound checks on ``net``: the tube part (without the falsification search,
+    which verify runs: it cannot fail where these pass); then, when it holds and the case's
     controller proof applies, the tracking part. The shortfalls of the first part that has any."""
     from pinstt.certify.verify import verify_tracking, verify_tube
 
     params = net.params() if hasattr(net, "params") else net  # what tube.npz will hold
-    v = verify_tube(params, spec, case, tracking=False)
+    v = verify_tube(params, spec, case, tracking=False, cross_checks=False)
     short = shortfalls(v, "tube")
     if short or not proof_applies(case):
         return v, short
