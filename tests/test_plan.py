@@ -322,3 +322,24 @@ def test_optional_plan_still_stops_on_a_proof_of_infeasibility(tmp_path: Path) -
     outcome = [m for _, m in read_topics(log, ["/plan/outcome"])["/plan/outcome"]]
     assert outcome and outcome[0]["outcome"] == "infeasible"
     assert "reachability bound" in outcome[0]["message"] and outcome[0]["solves"] == 0
+
+
+SLOW_TOUR = """signal x, y
+horizon 80
+region A = corners([4, -0.5], [5, 0.5])
+region B = corners([4, 4], [5, 5])
+region O = corners([2, 1.5], [3, 2.5])
+spec F[0,40] A & F[40,80] B & G[0,80] !O
+"""
+
+
+def test_a_rest_to_rest_plan_uses_the_time_it_has(tmp_path: Path) -> None:
+    """A tour that needs about 0.15 m/s gets moves well below the limits (the tube fitted to a
+    plan moving at its acceleration limit overshoots the tracking proof's budget), and the
+    slowed plan still satisfies the task with its floor."""
+    case, spec = make_case(tmp_path, SLOW_TOUR)
+    result = plan(spec, case)
+    assert result.encoding == "rest" and result.robustness >= 0.9 * result.floor > 0
+    limits_hold(result)
+    assert np.all(result.peak_velocity <= 0.5 * result.vmax)
+    assert np.all(result.peak_acceleration <= 0.5 * result.amax)

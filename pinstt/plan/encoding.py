@@ -34,6 +34,7 @@ of the knot times over [0, T]), so they are as small as the box allows.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +43,10 @@ from pinstt.plan import nnf
 from pinstt.plan.boolean import FormulaEncoder
 from pinstt.plan.geometry import Atoms, Polytope, norm_directions
 from pinstt.plan.milp import Model
+
+
+#: bisection steps of :meth:`Encoding.slowest` (the share of the limits to 1/64)
+SLOW_STEPS = 6
 
 
 @dataclass(frozen=True)
@@ -97,6 +102,8 @@ class Encoding(FormulaEncoder):
         self.t = [m.var(lo, max(lo, hi)) for lo, hi in zip(self.t_lo, self.t_hi)]
         self._t_bounds = {v: (lo, max(lo, hi)) for v, lo, hi in zip(self.t, self.t_lo, self.t_hi)}
         self.moving = {k: m.binary() for k in range(1, K + 1)}  # segment 0 is the start point
+        # the rows bounding a move by its time (speed and 2-norm), which :meth:`slowest` scales
+        self.rate_rows: list[int] = []
         for k in range(1, K + 1):
             m.row({self.t[k + 1]: 1.0, self.t[k]: -1.0}, lo=0.0)
             mk = self.moving[k]
@@ -105,6 +112,7 @@ class Encoding(FormulaEncoder):
                 span = float(p.upper[d] - p.lower[d])
                 for sign in (1.0, -1.0):
                     # |q_{k+1} - q_k| <= v (t_{k+1} - t_k - kappa moving_k)
+                    self.rate_rows.append(len(m.row_lower))
                     m.row({self.q[k + 1][d]: sign, self.q[k][d]: -sign,
                            self.t[k + 1]: -v, self.t[k]: v, mk: v * kappa}, hi=0.0)
                     # |q_{k+1} - q_k| <= span moving_k: a dwell does not move
@@ -128,6 +136,7 @@ class Encoding(FormulaEncoder):
                     if nj[c] != 0.0:
                         terms[self.q[k + 1][start + c]] = float(nj[c])
                         terms[self.q[k][start + c]] = -float(nj[c])
+                self.rate_rows.append(len(self.m.row_lower))
                 self.m.row(terms, hi=0.0)
 
     # ---------------------------------------------------------------- formula
@@ -226,6 +235,38 @@ class Encoding(FormulaEncoder):
                 self.m.row(terms, hi=float(b) + big)
 
     # ---------------------------------------------------------------- solution
+    def slowest(self, values: np.ndarray, time_limit: float) -> np.ndarray:
+        """A solution with the same switches as ``values`` whose moves use the smallest share
+        lam of the speed and acceleration limits (every move's ``|q_{k+1} - q_k| <= lam vbar
+        (tau_k - kappa)``: its peak speed and acceleration scale with lam), by bisection over
+        linear programs with the binaries held. The first point HiGHS finds moves at the limits
+        and dwells for the rest; a tube fitted to it bends at the whole acceleration limit,
+        which the tracking proof's budget barely covers. ``values`` when nothing slower is
+        found in time."""
+        m = self.m
+        start = time.perf_counter()
+        cols = set(self.t) | set(self.moving.values())
+        saved = [list(m.row_value[i]) for i in self.rate_rows]
+        best, lo, hi = values, 0.0, 1.0
+        try:
+            for _ in range(SLOW_STEPS):
+                left = time_limit - (time.perf_counter() - start)
+                if left <= 0:
+                    break
+                lam = 0.5 * (lo + hi)
+                for i, row in zip(self.rate_rows, saved):
+                    m.row_value[i] = [v * lam if j in cols else v
+                                      for j, v in zip(m.row_index[i], row)]
+                sol = m.solve(left, fixed=best)
+                if sol.values is None:
+                    lo = lam
+                else:
+                    best, hi = sol.values, lam
+        finally:
+            for i, row in zip(self.rate_rows, saved):
+                m.row_value[i] = row
+        return best
+
     def knots(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Knot times (K+1,) and positions (K+1, dim) of a solution, the start point once."""
         times = np.array([values[v] for v in self.t[1:]])

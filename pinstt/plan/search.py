@@ -249,8 +249,13 @@ def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = 
         if sol.status != "feasible":
             continue
         if isinstance(enc, Encoding):
-            times, points = enc.knots(sol.values)
+            left = limit - (time.perf_counter() - start)
+            slow = enc.slowest(sol.values, max(0.5, min(left, 0.2 * limit)))
+            times, points = enc.knots(slow)
             t, x, v, rho = check(spec, problem, times, points, dt)
+            if rho <= 0 and slow is not sol.values:   # the sampled check decides: the first point
+                times, points = enc.knots(sol.values)
+                t, x, v, rho = check(spec, problem, times, points, dt)
             kappa = problem.kappa
             vel, acc = timing.peak_rates(times, points, kappa)
         else:
