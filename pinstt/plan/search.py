@@ -14,7 +14,7 @@ as a time-out is.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -23,7 +23,7 @@ from pinstt.case.config import CaseConfig
 from pinstt.case.robots import robot
 from pinstt.certify.reach import reach_upper_bound
 from pinstt.errors import InfeasibleError, PlanNotFoundError
-from pinstt.plan import timing
+from pinstt.plan import nnf, timing, windows
 from pinstt.plan.encoding import Encoding, Problem, count
 from pinstt.plan.geometry import Atoms
 from pinstt.plan.nnf import to_nnf
@@ -100,6 +100,7 @@ class Attempt:
     size: dict[str, int]
     robustness: float | None = None
     encoding: str = "rest"  # rest (pinstt.plan.encoding) or smooth (pinstt.plan.spline)
+    window: tuple[float, float] | None = None  # a window of a windowed plan (pinstt.plan.windows)
 
 
 @dataclass
@@ -181,6 +182,70 @@ def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, dt: float) -> None:
         "system.velocity_limit.")
 
 
+#: share of the time limit a windowed plan may use before the whole-horizon encodings are tried
+WINDOW_SHARE = 0.5
+
+
+def _nnf_witnesses(node: nnf.Node) -> int:
+    """Eventually and until operators of an NNF formula."""
+    own = 1 if isinstance(node, (nnf.EventuallyN, nnf.UntilN)) else 0
+    if isinstance(node, (nnf.AndN, nnf.OrN)):
+        return own + sum(_nnf_witnesses(a) for a in node.args)
+    if isinstance(node, (nnf.EventuallyN, nnf.AlwaysN)):
+        return own + _nnf_witnesses(node.arg)
+    if isinstance(node, nnf.UntilN):
+        return own + _nnf_witnesses(node.lhs) + _nnf_witnesses(node.rhs)
+    return own
+
+
+def plan_windows(spec: ir.Spec, case: CaseConfig, settings: dict[str, Any], floor: float,
+                 dt: float, start: float, attempts: list[Attempt],
+                 progress: Callable[[str], None] | None) -> PlanResult | None:
+    """A plan chained window by window (pinstt.plan.windows) when the formula splits into at
+    least MIN_WINDOWS windows: each window's sub-task by the rest-to-rest encoding from where
+    the last one ended, within WINDOW_SHARE of the time limit; None when the formula does not
+    split, a window finds no plan, or the chained plan fails the sampled check."""
+    base = build_problem(spec, case, settings, floor, 2 * dt)
+    parts = windows.split(base.formula, base.horizon)
+    if len(parts) < windows.MIN_WINDOWS:
+        return None
+    limit = float(settings["time_limit"])
+    times, points = [np.zeros(1)], [base.x0[None]]
+    for w in parts:
+        need = min(2 * _nnf_witnesses(w.formula) + 1, MOST_SEGMENTS)
+        counts = [k for k in DEFAULT_SEGMENTS if k <= max(need, DEFAULT_SEGMENTS[0])]
+        sub = replace(base, formula=w.formula, horizon=w.end - w.start, x0=points[-1][-1])
+        found = None
+        for k in counts:
+            left = WINDOW_SHARE * limit - (time.perf_counter() - start)
+            if left <= 0:
+                return None
+            enc = Encoding(sub, k)
+            sol = enc.m.solve(min(left, REST_SOLVE * limit), threads=int(settings["threads"]),
+                              seed=int(settings["seed"]))
+            attempts.append(Attempt(k, sub.rho, sol.status, sol.seconds, count(enc),
+                                    window=(w.start, w.end)))
+            if progress:
+                progress(f"window [{w.start:g}, {w.end:g}] s, {k} segments: {sol.status} "
+                         f"({sol.seconds:.2f} s)")
+            if sol.status == "feasible":
+                left = WINDOW_SHARE * limit - (time.perf_counter() - start)
+                found = enc.knots(enc.slowest(sol.values, max(0.1, min(left, REST_SOLVE * limit))))
+                break
+        if found is None:
+            return None
+        times.append(found[0][1:] + w.start)
+        points.append(found[1][1:])
+    knot_times, knots = np.concatenate(times), np.concatenate(points)
+    knot_times[-1] = base.horizon
+    t, x, v, rho = check(spec, base, knot_times, knots, dt)
+    if rho <= 0:
+        return None
+    vel, acc = timing.peak_rates(knot_times, knots, base.kappa)
+    return PlanResult(knot_times, knots, t, x, v, dt, rho, base.rho, base.kappa, base.vmax,
+                      base.amax, vel, acc, time.perf_counter() - start, attempts, "rest")
+
+
 def planned_tries(spec: ir.Spec, case: CaseConfig,
                   overrides: dict[str, Any] | None = None) -> int:
     """How many solves :func:`plan` may make (for a progress bar; it stops at the first plan)."""
@@ -188,6 +253,9 @@ def planned_tries(spec: ir.Spec, case: CaseConfig,
     listed = settings["segments"]
     rest = segment_counts(spec, listed) if listed == DEFAULT_SEGMENTS else listed
     n = len(schedule(rest))
+    if listed == DEFAULT_SEGMENTS and settings["pieces"] is None:
+        parts = windows.split(to_nnf(spec.formula), float(spec.horizon))
+        n += len(parts) if len(parts) >= windows.MIN_WINDOWS else 0
     if settings["pieces"] != [0]:
         floor = float(settings["robustness_floor"] or default_floor(spec))
         pieces = settings["pieces"] or piece_counts(
@@ -217,6 +285,10 @@ def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = 
         smooth_tries = [("smooth", n, f) for n, f in smooth_schedule(pieces)]
         # a recurrence would stop the rest-to-rest path in every loop: the smooth one first
         tries = smooth_tries + tries if recurrent(spec.formula) else tries + smooth_tries
+    if listed == DEFAULT_SEGMENTS and settings["pieces"] is None:
+        chained = plan_windows(spec, case, settings, floor0, dt, start, attempts, progress)
+        if chained is not None:
+            return chained
     for kind, size_k, step in tries:
         elapsed = time.perf_counter() - start
         left = limit - elapsed
