@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pinstt.commands.common import load_case_and_spec
+from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.plan import nnf, timing
 from pinstt.plan.nnf import to_nnf
 from pinstt.plan.search import plan
