@@ -10,7 +10,9 @@ import numpy as np
 from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.plan import nnf, timing
 from pinstt.plan.nnf import to_nnf
-from pinstt.plan.search import plan
+from pinstt.plan.problem import check_step, default_floor
+from pinstt.plan.search import plan_windows
+from pinstt.plan.settings import plan_settings
 from pinstt.plan.windows import split
 from pinstt.stl import parse as parse_text
 from pinstt.stl.semantics import robustness
@@ -70,8 +72,9 @@ def test_a_long_tour_is_planned_window_by_window_and_satisfies_the_whole_task(
     (tmp_path / "task.stl").write_text(tour(8))
     (tmp_path / "task.yaml").write_text(SETTINGS)
     case, spec = load_case_and_spec(tmp_path / "task.yaml")
-    result = plan(spec, case)
-    assert result.encoding == "rest" and result.robustness > 0
+    floor, dt = default_floor(spec), check_step(spec)
+    result = plan_windows(spec, case, plan_settings(case), floor, dt, [], None)
+    assert result is not None and result.encoding == "rest" and result.robustness > 0
     assert {a.window for a in result.attempts} >= {(0.0, 20.0), (140.0, 160.0)}
     dt = result.dt / 2
     fine = np.arange(int(round(spec.horizon / dt)) + 1) * dt

@@ -182,8 +182,9 @@ def refuse_if_unreachable(spec: ir.Spec, case: CaseConfig, dt: float) -> None:
         "system.velocity_limit.")
 
 
-#: share of the time limit a windowed plan may use before the whole-horizon encodings are tried
-WINDOW_SHARE = 0.5
+#: share of the time limit a windowed plan may use (after the whole-horizon rest-to-rest
+#: encoding's share, before the smooth encoding)
+WINDOW_SHARE = 0.3
 
 
 def _nnf_witnesses(node: nnf.Node) -> int:
@@ -199,12 +200,13 @@ def _nnf_witnesses(node: nnf.Node) -> int:
 
 
 def plan_windows(spec: ir.Spec, case: CaseConfig, settings: dict[str, Any], floor: float,
-                 dt: float, start: float, attempts: list[Attempt],
+                 dt: float, attempts: list[Attempt],
                  progress: Callable[[str], None] | None) -> PlanResult | None:
     """A plan chained window by window (pinstt.plan.windows) when the formula splits into at
     least MIN_WINDOWS windows: each window's sub-task by the rest-to-rest encoding from where
     the last one ended, within WINDOW_SHARE of the time limit; None when the formula does not
     split, a window finds no plan, or the chained plan fails the sampled check."""
+    start = time.perf_counter()
     base = build_problem(spec, case, settings, floor, 2 * dt)
     parts = windows.split(base.formula, base.horizon)
     if len(parts) < windows.MIN_WINDOWS:
@@ -286,10 +288,15 @@ def plan(spec: ir.Spec, case: CaseConfig, *, overrides: dict[str, Any] | None = 
         # a recurrence would stop the rest-to-rest path in every loop: the smooth one first
         tries = smooth_tries + tries if recurrent(spec.formula) else tries + smooth_tries
     if listed == DEFAULT_SEGMENTS and settings["pieces"] is None:
-        chained = plan_windows(spec, case, settings, floor0, dt, start, attempts, progress)
-        if chained is not None:
-            return chained
+        # after the whole-horizon rest-to-rest encoding: window by window (a long tour)
+        last_rest = max(i for i, tr in enumerate(tries) if tr[0] == "rest")
+        tries.insert(last_rest + 1, ("windows", 0, 1.0))
     for kind, size_k, step in tries:
+        if kind == "windows":
+            chained = plan_windows(spec, case, settings, floor0, dt, attempts, progress)
+            if chained is not None:
+                return replace(chained, seconds=time.perf_counter() - start)
+            continue
         elapsed = time.perf_counter() - start
         left = limit - elapsed
         if kind == "rest" and smooth and not recurrent(spec.formula):
