@@ -20,15 +20,12 @@ import pytest
 from pinstt.case.robots import robot
 from pinstt.ccode import mathlib
 from pinstt.ccode.agreement import input_difference_bound
-from pinstt.ccode.build import CompiledController, compile_shared, find_compiler
+from pinstt.ccode.build import NATIVE_FLAGS, CompiledController, compile_shared, find_compiler
 from pinstt.ccode.export import agreement_ratio, case_controller, load_compiled, random_states
 from pinstt.ccode.loop import CompiledLoop
 from pinstt.ccode.source import check_sources, read_provenance, write_sources
-from pinstt.certify.bounds import evaluate
-from pinstt.certify.export import check_deployed
-from pinstt.certify.float32 import FUNC_ACCURACY, float32_error_bound
-from pinstt.certify.params import NetParams
-from pinstt.certify.psi import make_psi
+from pinstt.ccode.source import is_arm as compiled_is_arm
+from pinstt.commands.common import load_case_and_spec
 from pinstt.control.controller import Funnel, TwoStageController
 from pinstt.errors import ArtifactError, CertificateError
 from pinstt.pipeline.preflight import load_case_and_spec
@@ -67,10 +64,28 @@ def case_net(name: str, seed: int = 0) -> NetParams:
     return net.params()
 
 
-def compile_for(net: NetParams, controller, folder: Path) -> CompiledController:
-    """Write, compile and load the controller of ``net`` in ``folder``."""
+def compile_for(net: NetParams, controller, folder: Path,
+                flags: tuple[str, ...] = ()) -> CompiledController:
+    """Write, compile (with ``flags`` after the default ones) and load the controller of
+    ``net`` in ``folder``."""
     write_sources(folder, net, controller, {**PROVENANCE, "float32_error_bound": "1e-3"})
-    return load_compiled(folder, folder, controller, net.dim)
+    if not flags:
+        return load_compiled(folder, folder, controller, net.dim)
+    lib = compile_shared(folder, folder, flags)
+    return CompiledController(lib, arm=compiled_is_arm(controller), m=net.dim,
+                              p=int(controller.taubar.shape[0]))
+
+
+def _native_ok() -> bool:
+    """Whether the C compiler builds for this CPU (-march=native)."""
+    done = subprocess.run([*find_compiler(), "-march=native", "-x", "c", "-E", "-"], input="",
+                          capture_output=True, text=True)
+    return done.returncode == 0
+
+
+#: the other builds a user may make: the fast one for the host CPU (vectors, FMA contraction),
+#: and the plain-C blocks a compiler without GNU vector extensions gets
+OTHER_BUILDS = {"native-fma": NATIVE_FLAGS, "plain-c": ("-DPINSTT_PLAIN_C",)}
 
 
 _BUILT: dict[str, tuple] = {}
@@ -131,6 +146,48 @@ def test_compiled_closed_loop_matches_python_at_every_step(shipped, name: str) -
     assert report["steps"] == steps + 1 and report["within_bound"], report
     assert report["max_abs_u_difference"] > 0.0  # the float32 tubes do differ
     assert np.all(np.abs(result.u) <= controller.taubar * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("build", sorted(OTHER_BUILDS))
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_build_within_the_proven_bound(shipped, tmp_path: Path, name: str,
+                                             build: str) -> None:
+    """The fast native build (FMA contraction) and the plain-C one: the same proven bound."""
+    if build == "native-fma" and not _native_ok():
+        pytest.skip("the C compiler cannot build for this CPU (-march=native)")
+    net, plant, controller, _, bound, _ = shipped(name)
+    compiled = compile_for(net, controller, tmp_path, OTHER_BUILDS[build])
+    times = np.concatenate([np.linspace(0.0, net.t_final, 601),
+                            np.random.default_rng(2).uniform(0.0, net.t_final, 200)])
+    observed, _ = check_deployed(net, [times], bound, lambda t: list(compiled.tube_many(t)),
+                                 "compiled tube", "C tube outside the bound")
+    assert 0.0 < observed <= bound.worst
+    assert agreement_ratio(compiled, controller, plant, net, bound.worst, count=60, seed=5) <= 1.0
+
+
+def _net_odd(seed: int = 3) -> NetParams:
+    """A 4-axis tanh network whose widths are no whole vectors (21, 37: padded outputs, a
+    block of five vectors split 4 + 1, the head's inputs not a multiple of its split)."""
+    rng = np.random.default_rng(seed)
+    hidden = ((rng.normal(size=(21, 1)), rng.normal(size=21) * 0.3),
+              (rng.normal(size=(37, 21)) / 4, rng.normal(size=37) * 0.3))
+    return NetParams(4, 9.0, "tanh", hidden, rng.normal(size=(5, 37)) * 0.2,
+                     rng.normal(size=5) * 0.1, np.zeros(4), np.ones(4), 0.2, 0.5)
+
+
+@pytest.mark.parametrize("build", ["default", *sorted(OTHER_BUILDS)])
+def test_widths_that_are_no_whole_vectors(tmp_path: Path, build: str) -> None:
+    if build == "native-fma" and not _native_ok():
+        pytest.skip("the C compiler cannot build for this CPU (-march=native)")
+    controller = _point_mass("feedforward", {"kind": "tanh_cubic", "gain": 5}, 2, "shared", 1.0)
+    net = _net_odd()
+    compiled = compile_for(net, controller, tmp_path, OTHER_BUILDS.get(build, ()))
+    bound = float32_error_bound(net, 256)
+    observed, _ = check_deployed(net, [np.linspace(0, 9, 401)], bound,
+                                 lambda t: list(compiled.tube_many(t)), "compiled tube",
+                                 "outside the bound")
+    assert 0.0 < observed <= bound.worst
+    assert agreement_ratio(compiled, controller, _Plant(), net, bound.worst, count=80) <= 1.0
 
 
 def _point_mass(law: str, psi: dict, groups: int, agent_radius: str, mu) -> TwoStageController:
@@ -220,7 +277,7 @@ def test_edited_controller_is_refused(tmp_path: Path) -> None:
     assert check_sources(tmp_path, net, controller)[0]["case"] == "test"
     source = tmp_path / "controller.c"
     text = source.read_text()
-    first = text.index("pinstt_b0[24] = {") + len("pinstt_b0[24] = {\n    ")
+    first = text.index("pinstt_b0[24] PINSTT_ALIGN = {") + len("pinstt_b0[24] PINSTT_ALIGN = {\n    ")
     literal = text[first:text.index("f,", first)]
     source.write_text(text[:first] + repr(float.fromhex(literal) * 1.001) + text[first + len(literal):])
     with pytest.raises(CertificateError, match="not the controller pinstt generates"):
@@ -271,7 +328,8 @@ MATH_HARNESS = """
 #include <stdint.h>
 #include <string.h>
 %s
-void run(int n, const double *x, double *e, double *t, double *s, double *l)
+void run(int n, const double *x, double *e, double *t, double *s, double *l, double *ea,
+         double *ta, double *sa)
 {
     int i;
     for (i = 0; i < n; ++i) {
@@ -279,31 +337,41 @@ void run(int n, const double *x, double *e, double *t, double *s, double *l)
         t[i] = pinstt_m_tanh(x[i]);
         s[i] = pinstt_m_sigmoid(x[i]);
         l[i] = pinstt_m_log12(1.0 + fabs(x[i]) / 120.0);
+        ea[i] = pinstt_m_exp_act(x[i]);
+        ta[i] = pinstt_m_tanh_act(x[i]);
+        sa[i] = pinstt_m_sigmoid_act(x[i]);
     }
 }
 """
 
 
-def test_math_routines_within_their_stated_accuracy(tmp_path: Path) -> None:
+@pytest.mark.parametrize("flags", [("-O2", "-ffp-contract=off"), NATIVE_FLAGS])
+def test_math_routines_within_their_stated_accuracy(tmp_path: Path, flags) -> None:
     import ctypes
 
+    if "-march=native" in flags and not _native_ok():
+        pytest.skip("the C compiler cannot build for this CPU (-march=native)")
     (tmp_path / "m.c").write_text(MATH_HARNESS % mathlib.C_SOURCE)
-    subprocess.run([*find_compiler(), "-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared",
+    subprocess.run([*find_compiler(), "-std=c99", *flags, "-fPIC", "-shared",
                     str(tmp_path / "m.c"), "-o", str(tmp_path / "m.so"), "-lm"], check=True)
     lib = ctypes.CDLL(str(tmp_path / "m.so"))
     vec = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-    lib.run.argtypes = [ctypes.c_int, vec, vec, vec, vec, vec]
+    lib.run.argtypes = [ctypes.c_int, vec, vec, vec, vec, vec, vec, vec, vec]
     rng = np.random.default_rng(0)
     x = np.concatenate([np.linspace(-100, 100, 400_001), rng.uniform(-1e-3, 1e-3, 20_000),
                         rng.normal(scale=3.0, size=100_000), [0.0, -0.0, 1e-300, -1e-300]])
-    e, t, s, lg = (np.empty_like(x) for _ in range(4))
-    lib.run(x.size, x, e, t, s, lg)
+    e, t, s, lg, ea, ta, sa = (np.empty_like(x) for _ in range(7))
+    lib.run(x.size, x, e, t, s, lg, ea, ta, sa)
     a = 1.0 + np.abs(x) / 120.0
     # numpy's float64 routines are within a few ulp (1e-16): far below the 1e-13 checked here
     assert np.max(np.abs(e / np.exp(x) - 1.0)) <= mathlib.EXP_REL
     assert np.max(np.abs(t - np.tanh(x))) <= mathlib.TANH_ABS
     assert np.max(np.abs(s - 1.0 / (1.0 + np.exp(-x)))) <= mathlib.SIGMOID_ABS
     assert np.max(np.abs(lg[a > 1.0] / np.log(a[a > 1.0]) - 1.0)) <= mathlib.LOG_REL
+    assert np.max(np.abs(ea / np.exp(x) - 1.0)) <= mathlib.ACT_EXP_REL
+    assert np.max(np.abs(ta - np.tanh(x))) <= mathlib.TANH_ACT_ABS
+    assert np.max(np.abs(sa - 1.0 / (1.0 + np.exp(-x)))) <= mathlib.SIGMOID_ACT_ABS
+    assert np.max(np.abs(ea / np.exp(x) - 1.0)) > 1e-13  # the shorter polynomial is in use
     for name, (abs_c, rel_c) in mathlib.C_FUNC_ACCURACY.items():  # within what the bound assumes
         abs_o, rel_o = FUNC_ACCURACY[name]
         assert abs_c <= abs_o + 1e-12 * mathlib.U and rel_c <= rel_o

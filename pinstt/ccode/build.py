@@ -17,9 +17,10 @@ import numpy as np
 from pinstt.ccode.source import HEADER_NAME, SOURCE_NAME
 from pinstt.errors import ArtifactError, ConfigError
 
-#: flags of every build: ISO C99 (no FMA contraction by default), the optimisation the
-#: benchmarks measure, never -ffast-math
+#: flags of every build: ISO C99, without FMA contraction, never -ffast-math
 CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off")
+#: the fast build for the CPU it runs on (vectors, FMA: both covered by the proven bound)
+NATIVE_FLAGS = ("-O3", "-march=native", "-ffp-contract=fast")
 _VEC = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
 _DBL = ctypes.c_double
 _PTR = ctypes.POINTER(ctypes.c_double)

@@ -21,7 +21,17 @@ tanh(z) = ``1 - 2 / (exp(2z) + 1)``: for |2z| <= 100 the absolute error is at mo
 2**-52 < 1e-13`` for |z| <= 100 and ``< e^-100`` beyond. log(a) for a in [1, 2] (the softplus
 tail's argument): ``2 atanh(s)``, ``s = (a - 1)/(a + 1) <= 1/3`` (a - 1 exact), series to
 ``s**25`` (truncation ``< (1/9)**13 / 27 / (8/9) < 2e-14`` relative), rounding ``< 40 * 2**-53``:
-relative error ``< 1e-13``. As for the ONNX model, the bound's rounding model assumes no
+relative error ``< 1e-13``.
+
+The network's activations need far less than that (the bound allows 2-16 float32 units), so they
+use a shorter exp: the same reduction and a degree-8 Taylor polynomial (truncation ``e^0.3466
+0.3466^9 / 9! < 2.9e-10`` of e^r, so below ``e^{2|r|} 0.3466^9 / 9! < 4.1e-10`` relative to
+e^r; rounding and reduction as above, ``< 5e-14``): relative error below ``ACT_EXP_REL =
+5e-10`` for |y| <= 100. ``tanh`` from it: absolute error ``<= ACT_EXP_REL / 2 + 4 * 2**-53 <
+TANH_ACT_ABS = 3e-10`` (``|d/de 2 / (e + 1)| e <= 1/2``); ``sigmoid``: ``<= ACT_EXP_REL / 4 +
+2**-52 < SIGMOID_ACT_ABS = 2e-10`` (``e / (1 + e)**2 <= 1/4``). The law's Psi and the radius's
+exp, sigmoid and log keep the 1e-13 routines. These are the activations' bounds the rounding to
+float adds ``u |f|`` to, below. As for the ONNX model, the bound's rounding model assumes no
 float32 underflow: exp(-|z|) only underflows for |z| > 87, where it changes r by < 1e-38.
 """
 
@@ -34,12 +44,17 @@ EXP_REL = 1e-13
 TANH_ABS = 1e-13
 SIGMOID_ABS = 1e-13
 LOG_REL = 1e-13
+#: the activations' shorter exp, and tanh and sigmoid from it
+ACT_EXP_REL = 5e-10
+TANH_ACT_ABS = 3e-10
+SIGMOID_ACT_ABS = 2e-10
 #: (abs, rel) accuracy of each function *after* the rounding to float32, in the form of
-#: :data:`pinstt.certify.float32.FUNC_ACCURACY`: ``|fl32(f_d(z)) - f(z)| <= ABS + REL |f(z)|``
-#: (``|fl32(y) - y| <= u |y|`` and ``|y| <= |f| + D``)
+#: :data:`pinstt.tube.float32.FUNC_ACCURACY`: ``|fl32(f_d(z)) - f(z)| <= ABS + REL |f(z)|``
+#: (``|fl32(y) - y| <= u |y|`` and ``|y| <= |f| + D``); tanh and sigmoid: the activations'
+#: (the larger of the two routines each)
 C_FUNC_ACCURACY: dict[str, tuple[float, float]] = {
-    "tanh": (TANH_ABS * (1 + U), U),
-    "sigmoid": (SIGMOID_ABS * (1 + U), U),
+    "tanh": (max(TANH_ABS, TANH_ACT_ABS) * (1 + U), U),
+    "sigmoid": (max(SIGMOID_ABS, SIGMOID_ACT_ABS) * (1 + U), U),
     "exp": (0.0, U + EXP_REL * (1 + U)),
     "log": (0.0, U + LOG_REL * (1 + U)),
 }
@@ -75,6 +90,45 @@ static inline double pinstt_m_exp(double y)
     bits = (bits - UINT64_C(0x4338000000000000) + UINT64_C(1023)) << 52;  /* 2^k */
     memcpy(&scale, &bits, sizeof scale);
     return p * scale;
+}
+
+/* exp(y) to 5e-10 relative (|y| <= 100; clamped beyond), for the network's activations */
+static inline double pinstt_m_exp_act(double y)
+{
+    const double log2e = 0x1.71547652b82fep+0;
+    const double shift = 0x1.8p+52;
+    const double ln2_hi = 0x1.62e42fee00000p-1;
+    const double ln2_lo = 0x1.a39ef35793c76p-33;
+    double kd, r, p, scale;
+    uint64_t bits;
+    y = 0.5 * (fabs(y + 100.0) - fabs(y - 100.0));
+    kd = y * log2e + shift;
+    memcpy(&bits, &kd, sizeof bits);
+    kd = kd - shift;
+    r = (y - kd * ln2_hi) - kd * ln2_lo;
+    p = 0x1.a01a01a01a01ap-16;                  /* 1/8! */
+    p = p * r + 0x1.a01a01a01a01ap-13;          /* 1/7! */
+    p = p * r + 0x1.6c16c16c16c17p-10;          /* 1/6! */
+    p = p * r + 0x1.1111111111111p-7;           /* 1/5! */
+    p = p * r + 0x1.5555555555555p-5;           /* 1/4! */
+    p = p * r + 0x1.5555555555555p-3;           /* 1/3! */
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    bits = (bits - UINT64_C(0x4338000000000000) + UINT64_C(1023)) << 52;
+    memcpy(&scale, &bits, sizeof scale);
+    return p * scale;
+}
+
+static inline double pinstt_m_tanh_act(double z)
+{
+    const double e = pinstt_m_exp_act(2.0 * z);
+    return 1.0 - 2.0 / (e + 1.0);
+}
+
+static inline double pinstt_m_sigmoid_act(double z)
+{
+    return 1.0 / (1.0 + pinstt_m_exp_act(-z));
 }
 
 static inline double pinstt_m_tanh(double z)

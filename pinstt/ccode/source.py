@@ -57,8 +57,10 @@ def _header(net: NetParams, controller: Any, provenance: dict[str, Any]) -> str:
         " * certified weights and refuses a file that differs). Provenance:",
         comment,
         " *",
-        " * Build: cc -std=c99 -O2 -ffp-contract=off -c controller.c (add -lm when linking: sqrt).",
-        " * Never -ffast-math: the tube's proven float32 error bound assumes IEEE arithmetic.",
+        " * Build: cc -std=c99 -O2 -c controller.c (portable), or for speed on the robot's own CPU",
+        " * cc -std=c99 -O3 -march=native -ffp-contract=fast -c controller.c; add -lm when",
+        " * linking (sqrt). FMA contraction is covered by the proven bound; -ffast-math is not",
+        " * (the bound assumes IEEE arithmetic) and is refused.",
         " */",
         "#ifndef PINSTT_CONTROLLER_H",
         "#define PINSTT_CONTROLLER_H",
@@ -140,9 +142,6 @@ _PRELUDE = """\
 #endif
 #ifdef __FAST_MATH__
 #error "pinstt controller: compile without -ffast-math (the float32 error bound assumes IEEE arithmetic)"
-#endif
-#if !defined(__GNUC__) || defined(__clang__)
-#pragma STDC FP_CONTRACT OFF
 #endif
 
 static int pinstt_status(double t)
