@@ -6,8 +6,11 @@ controller through its tube, ``--steps`` steps) through:
 * the Python controller: onnxruntime for the tube plus the law (what ``pinstt simulate`` runs
   per step), and the law alone on precomputed tube values (the point-mass fast path);
 * the compiled controller (``pinstt export --controller``: tube and law in one C call), timed
-  in C on one core, warm cache, blocks of consecutive steps, built with ``-O2`` and with
-  ``-O2 -march=native``; the arm's task-space law with the Jacobian given;
+  in C on one core, warm cache, blocks of consecutive steps, built portable (``-std=c99 -O2``)
+  and for this CPU (``-O3 -march=native -ffp-contract=fast``); the arm's task-space law with
+  the Jacobian given; and the law alone (``pinstt_law`` on the recorded tube values, native);
+  each the minimum over ``--runs`` runs of the harness of its median block (the machine may be
+  shared);
 * batched throughput: ``--rollouts`` robots per call (``pinstt_control_many``; the tube once).
 
 The tube is the case's certified one (``artifacts/<case>/tube.npz``, its C controller from
@@ -16,7 +19,7 @@ artifacts gets a network of its architecture with random weights (labelled so). 
 per-step figures are printed beside.
 
 Run: ``.venv/bin/python benchmarks/control_speed.py [--cases quadrotor omnibot formation
-franka] [--steps 2000] [--rollouts 1000] [--repeats 5]``.
+franka] [--steps 2000] [--rollouts 1000] [--repeats 5] [--runs 5]``.
 """
 
 from __future__ import annotations
@@ -50,10 +53,12 @@ HARNESS = r"""
 #include "controller.h"
 
 #ifdef PINSTT_ARM
-#define ROW (1 + PINSTT_M + 2 * PINSTT_P + PINSTT_M * PINSTT_P)
+#define STATE (1 + PINSTT_M + 2 * PINSTT_P + PINSTT_M * PINSTT_P)
 #else
-#define ROW (1 + 2 * PINSTT_M)
+#define STATE (1 + 2 * PINSTT_M)
 #endif
+/* each recorded row: the state, then the tube values c, r, dc, dr of its t */
+#define ROW (STATE + 2 * PINSTT_M + 2)
 
 static double now_ns(void)
 {
@@ -66,6 +71,22 @@ static int cmp(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
     return (x > y) - (x < y);
+}
+
+static double law(const double *s, double *u)
+{
+    const double *tv = s + STATE;
+    double v_ref[PINSTT_M], e_v[PINSTT_P], gamma[PINSTT_P];
+#ifdef PINSTT_ARM
+    double qdot_ref[PINSTT_P];
+    pinstt_law(s[0], tv, tv[PINSTT_M], tv + PINSTT_M + 1, tv[2 * PINSTT_M + 1], s + 1,
+               s + 1 + PINSTT_M, s + 1 + PINSTT_M + PINSTT_P, s + 1 + PINSTT_M + 2 * PINSTT_P, u,
+               v_ref, qdot_ref, e_v, gamma);
+#else
+    pinstt_law(s[0], tv, tv[PINSTT_M], tv + PINSTT_M + 1, tv[2 * PINSTT_M + 1], s + 1,
+               s + 1 + PINSTT_M, u, v_ref, e_v, gamma);
+#endif
+    return u[0];
 }
 
 static double step(const double *s, double *u)
@@ -84,13 +105,14 @@ int main(int argc, char **argv)
     FILE *f = fopen(argv[1], "rb");
     int repeats = atoi(argv[2]), robots = atoi(argv[3]);
     long n, k, b, i, blocks, nb = 0;
-    double *s, *times, u[PINSTT_P], sink = 0.0, t0, best_batch = 1e300;
+    double *s, *times, *law_times, u[PINSTT_P], sink = 0.0, t0, best_batch = 1e300;
     if (!f || fread(&n, sizeof n, 1, f) != 1) return 2;
     s = malloc(sizeof(double) * ROW * n);
     if (fread(s, sizeof(double), ROW * n, f) != (size_t)(ROW * n)) return 2;
     fclose(f);
     blocks = n / BLOCK;
     times = malloc(sizeof(double) * blocks * repeats);
+    law_times = malloc(sizeof(double) * blocks * repeats);
     for (k = 0; k < n; ++k) sink += step(s + ROW * k, u);  /* warm-up */
     for (i = 0; i < repeats; ++i) {
         for (b = 0; b < blocks; ++b) {
@@ -100,6 +122,16 @@ int main(int argc, char **argv)
         }
     }
     qsort(times, nb, sizeof(double), cmp);
+    for (k = 0; k < n; ++k) sink += law(s + ROW * k, u);
+    for (i = 0, b = 0; i < repeats; ++i) {
+        long c;
+        for (c = 0; c < blocks; ++c) {
+            t0 = now_ns();
+            for (k = c * BLOCK; k < (c + 1) * BLOCK; ++k) sink += law(s + ROW * k, u);
+            law_times[b++] = (now_ns() - t0) / BLOCK;
+        }
+    }
+    qsort(law_times, b, sizeof(double), cmp);
     {   /* batched: robots at one t, states spread over the recording */
         double *xs, *us;
 #ifdef PINSTT_ARM
@@ -145,8 +177,8 @@ int main(int argc, char **argv)
             }
         }
     }
-    printf("%.1f %.1f %.1f %.6g %g\n", times[nb / 2], times[(long)(0.99 * (nb - 1))], times[0],
-           robots / best_batch * 1e9, sink);
+    printf("%.1f %.1f %.1f %.6g %.1f %g\n", times[nb / 2], times[(long)(0.99 * (nb - 1))],
+           times[0], robots / best_batch * 1e9, law_times[b / 2], sink);
     return 0;
 }
 """
@@ -317,9 +349,10 @@ def python_rows(rec: dict[str, Any], net: Any, tmp: Path, repeats: int,
 
 
 def c_rows(name: str, rec: dict[str, Any], net: Any, artifacts: Path, tmp: Path, repeats: int,
-           rollouts: int) -> tuple[dict[str, str], str]:
-    """Per-step and batched times of the compiled controller, built -O2 and -O2 -march=native."""
-    from pinstt.ccode.build import CFLAGS, find_compiler
+           rollouts: int, runs: int) -> tuple[dict[str, str], str]:
+    """Per-step and batched times of the compiled controller, built portable (-O2) and for
+    this CPU (NATIVE_FLAGS), each the least of ``runs`` runs' median blocks; the law alone."""
+    from pinstt.ccode.build import NATIVE_FLAGS, find_compiler
     from pinstt.ccode.source import is_arm, write_sources
 
     folder = artifacts / name / "controller"
@@ -332,35 +365,46 @@ def c_rows(name: str, rec: dict[str, Any], net: Any, artifacts: Path, tmp: Path,
     arm = is_arm(rec["ctl"])
     rows = [np.concatenate([[rec["t"][k]], rec["x"][k],
                             *((rec["q"][k], rec["dq"][k], rec["jac"][k].reshape(-1)) if arm
-                              else (rec["v"][k],))]) for k in range(rec["t"].size)]
+                              else (rec["v"][k],)),
+                            rec["c"][k], [rec["r"][k]], rec["dc"][k], [rec["dr"][k]]])
+            for k in range(rec["t"].size)]
     states = tmp / "states.bin"
     with open(states, "wb") as handle:
         handle.write(np.int64(len(rows)).tobytes())
         handle.write(np.ascontiguousarray(np.array(rows), dtype=np.float64).tobytes())
     (tmp / "harness.c").write_text(HARNESS.replace("BLOCK", str(BLOCK)))
     out: dict[str, str] = {}
-    for key, extra in (("c_o2", ()), ("c_native", ("-march=native",))):
+    for key, extra in (("c_o2", ("-std=c99", "-O2")), ("c_native", ("-std=c99", *NATIVE_FLAGS))):
         exe = tmp / f"harness_{key}"
-        cmd = [*find_compiler(), *CFLAGS, *extra, *(("-DPINSTT_ARM",) if arm else ()), "-I",
+        cmd = [*find_compiler(), *extra, *(("-DPINSTT_ARM",) if arm else ()), "-I",
                str(folder), str(folder / "controller.c"), str(tmp / "harness.c"), "-o", str(exe),
                "-lm"]
         subprocess.run(cmd, check=True, capture_output=True, text=True)
-        done = subprocess.run([str(exe), str(states), str(repeats), str(rollouts)], check=True,
-                              capture_output=True, text=True)
-        med, p99, best, per_s, _ = done.stdout.split()
-        out[key] = f"{float(med) / 1e3:.3f} (p99 {float(p99) / 1e3:.2f})"
-        out[key + "_batch"] = f"{float(per_s):.3g}"
+        results = []
+        for _ in range(runs):
+            done = subprocess.run([str(exe), str(states), str(repeats), str(rollouts)],
+                                  check=True, capture_output=True, text=True)
+            results.append([float(v) for v in done.stdout.split()[:5]])
+        med, p99, _, _, _ = min(results, key=lambda r: r[0])
+        per_s = max(r[3] for r in results)
+        out[key] = f"{med / 1e3:.3f} (p99 {p99 / 1e3:.2f})"
+        out[key + "_batch"] = f"{per_s:.3g}"
+        out[key + "_law"] = f"{min(r[4] for r in results) / 1e3:.3f}"
     return out, source
 
 
 def main() -> None:
     """Measure every requested case and print the table."""
+    from pinstt.ccode.build import NATIVE_FLAGS
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", nargs="*", default=CASES, choices=CASES)
     parser.add_argument("--artifacts", type=Path, default=ROOT / "artifacts")
     parser.add_argument("--steps", type=int, default=2000, help="recorded closed-loop steps")
     parser.add_argument("--rollouts", type=int, default=1000, help="robots per batched call")
     parser.add_argument("--repeats", type=int, default=5, help="sweeps over the steps")
+    parser.add_argument("--runs", type=int, default=5,
+                        help="runs of the C harness (the least median block is reported)")
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     rows = []
@@ -372,11 +416,13 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp_name:
             tmp = Path(tmp_name)
             py = python_rows(rec, net, tmp, args.repeats, args.rollouts)
-            cc, source = c_rows(name, rec, net, args.artifacts, tmp, args.repeats, args.rollouts)
+            cc, source = c_rows(name, rec, net, args.artifacts, tmp, args.repeats, args.rollouts,
+                                args.runs)
         width = net.head_w.shape[1]
         rows.append((name, f"{len(net.hidden)}x{width} {net.activation}, {label}",
                      str(rec["t"].size), py["py_ort"], py["py_law"], cc["c_o2"], cc["c_native"],
-                     cc["c_o2_batch"], py["py_batch"], str(PAPER_US.get(name, "-"))))
+                     cc["c_native_law"], cc["c_native_batch"], py["py_batch"],
+                     str(PAPER_US.get(name, "-"))))
         print(f"{name}: done ({source})", file=sys.stderr)
     load = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp_name:
@@ -384,17 +430,19 @@ def main() -> None:
     print(f"controller speed, {platform.machine()} {os.cpu_count()} CPUs, load average "
           f"{load[0]:.1f}; one-cycle add chain {speed_before} / {speed_after} G/s before / after "
           f"(a free core: its clock rate; timings under load are noisy); C: one core, warm cache, blocks of "
-          f"{BLOCK} consecutive recorded steps (median block / {BLOCK}); Python: median per call")
+          f"{BLOCK} consecutive recorded steps (median block / {BLOCK}, the least of {args.runs} "
+          "runs); Python: median per call")
     head = ("case", "tube network", "steps", "Python: ORT + law µs/step",
-            "Python: law only µs/step", "C -O2 µs/step", "C -O2 -march=native µs/step",
-            f"C batched robots/s ({args.rollouts} per call, -O2)",
+            "Python: law only µs/step", "C -O2 µs/step", "C native µs/step",
+            "C native: law alone µs/step", f"C batched robots/s ({args.rollouts} per call, native)",
             f"Python batched rollouts/s ({args.rollouts})", "paper µs/step")
     print("| " + " | ".join(head) + " |")
     print("|" + "|".join("---" for _ in head) + "|")
     for row in rows:
         print("| " + " | ".join(row) + " |")
     print("C per step: the whole step (tube c, r, c', r' at t and the two-stage law); the arm: "
-          "the task-space law with J given. Paper: Sec. 5 / 7 online control per step.")
+          "the task-space law with J given. C -O2: -std=c99 -O2 (portable); C native: -std=c99 "
+          f"{' '.join(NATIVE_FLAGS)}. Paper: Sec. 5 / 7 online control per step.")
 
 
 if __name__ == "__main__":

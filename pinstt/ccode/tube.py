@@ -16,8 +16,9 @@ stored transposed in blocks of up to ``BLOCK`` outputs (for each input j, that b
 in a row), so each input adds ``h[j] * row`` to the block's accumulators (the bias first). A
 block of fewer than four vectors splits the inputs over several accumulator sets (j modulo the
 split), added pairwise at the end: enough independent sums to keep the multipliers busy. With
-GCC or Clang the accumulators are vector-extension registers; elsewhere plain C loops do the same
-sums in input order. Every order here is one the MatMul bound covers.
+GCC or Clang on an AVX target the accumulators are vector-extension registers; elsewhere (or
+with ``-DPINSTT_PLAIN_C``) plain C loops do the same sums in input order. Every order here is
+one the MatMul bound covers.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 from pinstt.ccode.literals import c_array, c_float
 from pinstt.certify.params import NetParams
 
-#: floats per vector (AVX's 256 bits; two SSE or NEON registers where that is what there is)
+#: floats per vector (AVX's 256 bits; without AVX the same blocks run as plain C loops)
 VEC = 8
 #: outputs per block of accumulators (four vectors, and four more for the derivative)
 BLOCK = 32
@@ -35,17 +36,13 @@ BLOCK = 32
 #: The vector type, its loads and stores, and the plain-C block (shared by every layer).
 C_KERNELS = r"""
 /* ---- the two-column product of a layer: z = b + W h and dz = W dh, one block of outputs ---- */
-#if (defined(__GNUC__) || defined(__clang__)) && !defined(PINSTT_PLAIN_C)
+#if (defined(__GNUC__) || defined(__clang__)) && defined(__AVX__) && !defined(PINSTT_PLAIN_C)
 #define PINSTT_VECTOR 1
 typedef float pinstt_v8 __attribute__((vector_size(32)));
 #define PINSTT_LD(v, p) memcpy(&(v), (p), sizeof(pinstt_v8))
 #define PINSTT_ST(p, v) memcpy((p), &(v), sizeof(pinstt_v8))
-#if defined(__AVX__) && (defined(__x86_64__) || defined(__i386__))
 /* a weight vector loaded once into a register serves both columns */
 #define PINSTT_KEEP(v) __asm__("" : "+x"(v))
-#else
-#define PINSTT_KEEP(v) (void)0
-#endif
 #define PINSTT_ALIGN __attribute__((aligned(32)))
 #define PINSTT_INLINE static inline __attribute__((always_inline))
 #else
