@@ -329,7 +329,7 @@ MATH_HARNESS = """
 #include <string.h>
 %s
 void run(int n, const double *x, double *e, double *t, double *s, double *l, double *ea,
-         double *ta, double *sa)
+         double *sa)
 {
     int i;
     for (i = 0; i < n; ++i) {
@@ -338,7 +338,6 @@ void run(int n, const double *x, double *e, double *t, double *s, double *l, dou
         s[i] = pinstt_m_sigmoid(x[i]);
         l[i] = pinstt_m_log12(1.0 + fabs(x[i]) / 120.0);
         ea[i] = pinstt_m_exp_act(x[i]);
-        ta[i] = pinstt_m_tanh_act(x[i]);
         sa[i] = pinstt_m_sigmoid_act(x[i]);
     }
 }
@@ -356,12 +355,12 @@ def test_math_routines_within_their_stated_accuracy(tmp_path: Path, flags) -> No
                     str(tmp_path / "m.c"), "-o", str(tmp_path / "m.so"), "-lm"], check=True)
     lib = ctypes.CDLL(str(tmp_path / "m.so"))
     vec = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-    lib.run.argtypes = [ctypes.c_int, vec, vec, vec, vec, vec, vec, vec, vec]
+    lib.run.argtypes = [ctypes.c_int, vec, vec, vec, vec, vec, vec, vec]
     rng = np.random.default_rng(0)
     x = np.concatenate([np.linspace(-100, 100, 400_001), rng.uniform(-1e-3, 1e-3, 20_000),
                         rng.normal(scale=3.0, size=100_000), [0.0, -0.0, 1e-300, -1e-300]])
-    e, t, s, lg, ea, ta, sa = (np.empty_like(x) for _ in range(7))
-    lib.run(x.size, x, e, t, s, lg, ea, ta, sa)
+    e, t, s, lg, ea, sa = (np.empty_like(x) for _ in range(6))
+    lib.run(x.size, x, e, t, s, lg, ea, sa)
     a = 1.0 + np.abs(x) / 120.0
     # numpy's float64 routines are within a few ulp (1e-16): far below the 1e-13 checked here
     assert np.max(np.abs(e / np.exp(x) - 1.0)) <= mathlib.EXP_REL
@@ -369,12 +368,65 @@ def test_math_routines_within_their_stated_accuracy(tmp_path: Path, flags) -> No
     assert np.max(np.abs(s - 1.0 / (1.0 + np.exp(-x)))) <= mathlib.SIGMOID_ABS
     assert np.max(np.abs(lg[a > 1.0] / np.log(a[a > 1.0]) - 1.0)) <= mathlib.LOG_REL
     assert np.max(np.abs(ea / np.exp(x) - 1.0)) <= mathlib.ACT_EXP_REL
-    assert np.max(np.abs(ta - np.tanh(x))) <= mathlib.TANH_ACT_ABS
     assert np.max(np.abs(sa - 1.0 / (1.0 + np.exp(-x)))) <= mathlib.SIGMOID_ACT_ABS
     assert np.max(np.abs(ea / np.exp(x) - 1.0)) > 1e-13  # the shorter polynomial is in use
     for name, (abs_c, rel_c) in mathlib.C_FUNC_ACCURACY.items():  # within what the bound assumes
         abs_o, rel_o = FUNC_ACCURACY[name]
         assert abs_c <= abs_o + 1e-12 * mathlib.U and rel_c <= rel_o
+
+
+TANH32_HARNESS = """
+#include <stdint.h>
+#include <string.h>
+%s
+void run(long n, const float *x, float *y)
+{
+    long i;
+    for (i = 0; i < n; ++i) y[i] = pinstt_m_tanh32(x[i]);
+}
+"""
+
+
+def _float32_range(lo: float, hi: float) -> np.ndarray:
+    """Every float32 in [lo, hi] (0 <= lo <= hi)."""
+    a, b = np.array([lo, hi], dtype=np.float32).view(np.uint32)
+    return np.arange(a, b + 1, dtype=np.uint32).view(np.float32)
+
+
+@pytest.mark.parametrize("flags", [("-O2", "-ffp-contract=off"), NATIVE_FLAGS])
+def test_float32_tanh_within_its_proven_accuracy(tmp_path: Path, flags) -> None:
+    """Every float32 of the ranges where the routine is hardest (k's boundaries, the clamp,
+    tiny and subnormal inputs) and a spread over all of them, both signs: within the proven
+    ABS + REL |tanh|, which the tube's bound assumes (FUNC_ACCURACY)."""
+    import ctypes
+
+    from pinstt.ccode.tanh32 import C_SOURCE, tanh32_accuracy
+
+    if "-march=native" in flags and not _native_ok():
+        pytest.skip("the C compiler cannot build for this CPU (-march=native)")
+    (tmp_path / "t.c").write_text(TANH32_HARNESS % C_SOURCE)
+    subprocess.run([*find_compiler(), "-std=c99", *flags, "-fPIC", "-shared",
+                    str(tmp_path / "t.c"), "-o", str(tmp_path / "t.so")], check=True)
+    lib = ctypes.CDLL(str(tmp_path / "t.so"))
+    vec = np.ctypeslib.ndpointer(dtype=np.float32, flags="C_CONTIGUOUS")
+    lib.run.argtypes = [ctypes.c_long, vec, vec]
+    rng = np.random.default_rng(0)
+    x = np.concatenate([_float32_range(0.17, 0.1767), _float32_range(0.5, 0.53),
+                        _float32_range(8.99, 9.01), _float32_range(0.0, 1e-38)[::97],
+                        _float32_range(2.0 ** -14, 2.0 ** -12),
+                        rng.uniform(0, 12, 1_000_000).astype(np.float32),
+                        (2.0 ** rng.uniform(-130, 7, 300_000)).astype(np.float32),
+                        np.array([0.0, 1e30, 3e38, np.finfo(np.float32).max], np.float32)])
+    x = np.concatenate([x, -x])
+    y = np.empty_like(x)
+    lib.run(x.size, x, y)
+    exact = np.tanh(x.astype(np.float64))  # float64: ~1e-16, far below the float32 units
+    abs_p, rel_p = tanh32_accuracy()
+    assert np.all(np.abs(y - exact) <= abs_p + rel_p * np.abs(exact) + 1e-15 * np.abs(exact))
+    assert np.all(np.signbit(y) == np.signbit(x))
+    assert abs_p <= FUNC_ACCURACY["tanh"][0] and rel_p <= FUNC_ACCURACY["tanh"][1]
+    worst = np.max((np.abs(y - exact) - abs_p) / (np.abs(exact) + 1e-300))
+    assert worst > 0.2 * rel_p  # the proof is not loose beyond a few units
 
 
 @pytest.mark.slow

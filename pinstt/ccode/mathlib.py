@@ -27,15 +27,18 @@ The network's activations need far less than that (the bound allows 2-16 float32
 use a shorter exp: the same reduction and a degree-8 Taylor polynomial (truncation ``e^0.3466
 0.3466^9 / 9! < 2.9e-10`` of e^r, so below ``e^{2|r|} 0.3466^9 / 9! < 4.1e-10`` relative to
 e^r; rounding and reduction as above, ``< 5e-14``): relative error below ``ACT_EXP_REL =
-5e-10`` for |y| <= 100. ``tanh`` from it: absolute error ``<= ACT_EXP_REL / 2 + 4 * 2**-53 <
-TANH_ACT_ABS = 3e-10`` (``|d/de 2 / (e + 1)| e <= 1/2``); ``sigmoid``: ``<= ACT_EXP_REL / 4 +
-2**-52 < SIGMOID_ACT_ABS = 2e-10`` (``e / (1 + e)**2 <= 1/4``). The law's Psi and the radius's
-exp, sigmoid and log keep the 1e-13 routines. These are the activations' bounds the rounding to
-float adds ``u |f|`` to, below. As for the ONNX model, the bound's rounding model assumes no
+5e-10`` for |y| <= 100, and the silu activation's sigmoid from it: absolute error ``<=
+ACT_EXP_REL / 4 + 2**-52 < SIGMOID_ACT_ABS = 2e-10`` (``e / (1 + e)**2 <= 1/4``), to which the
+rounding to float adds ``u |f|`` (below). The tanh activation is float32 throughout, with its
+own proof (:mod:`pinstt.ccode.tanh32`). The law's Psi and the radius's exp, sigmoid and log keep
+the 1e-13 routines. As for the ONNX model, the bound's rounding model assumes no
 float32 underflow: exp(-|z|) only underflows for |z| > 87, where it changes r by < 1e-38.
 """
 
 from __future__ import annotations
+
+from pinstt.ccode.tanh32 import C_SOURCE as TANH32_SOURCE
+from pinstt.ccode.tanh32 import tanh32_accuracy
 
 #: float32 unit round-off
 U = 2.0 ** -24
@@ -44,16 +47,15 @@ EXP_REL = 1e-13
 TANH_ABS = 1e-13
 SIGMOID_ABS = 1e-13
 LOG_REL = 1e-13
-#: the activations' shorter exp, and tanh and sigmoid from it
+#: the activations' shorter exp, and the sigmoid from it
 ACT_EXP_REL = 5e-10
-TANH_ACT_ABS = 3e-10
 SIGMOID_ACT_ABS = 2e-10
 #: (abs, rel) accuracy of each function *after* the rounding to float32, in the form of
 #: :data:`pinstt.tube.float32.FUNC_ACCURACY`: ``|fl32(f_d(z)) - f(z)| <= ABS + REL |f(z)|``
-#: (``|fl32(y) - y| <= u |y|`` and ``|y| <= |f| + D``); tanh and sigmoid: the activations'
-#: (the larger of the two routines each)
+#: (``|fl32(y) - y| <= u |y|`` and ``|y| <= |f| + D``); the sigmoid: the larger of its two
+#: routines; tanh: the float32 activation's proven accuracy (pinstt.ccode.tanh32)
 C_FUNC_ACCURACY: dict[str, tuple[float, float]] = {
-    "tanh": (max(TANH_ABS, TANH_ACT_ABS) * (1 + U), U),
+    "tanh": tanh32_accuracy(),
     "sigmoid": (max(SIGMOID_ABS, SIGMOID_ACT_ABS) * (1 + U), U),
     "exp": (0.0, U + EXP_REL * (1 + U)),
     "log": (0.0, U + LOG_REL * (1 + U)),
@@ -120,12 +122,6 @@ static inline double pinstt_m_exp_act(double y)
     return p * scale;
 }
 
-static inline double pinstt_m_tanh_act(double z)
-{
-    const double e = pinstt_m_exp_act(2.0 * z);
-    return 1.0 - 2.0 / (e + 1.0);
-}
-
 static inline double pinstt_m_sigmoid_act(double z)
 {
     return 1.0 / (1.0 + pinstt_m_exp_act(-z));
@@ -163,3 +159,4 @@ static inline double pinstt_m_log12(double a)
     return 2.0 * s * p;
 }
 """
+C_SOURCE += TANH32_SOURCE

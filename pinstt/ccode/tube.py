@@ -5,9 +5,10 @@ constants (each float64 weight rounded once, the centre's scale folded into the 
 layer's derivative ``gain W0`` rounded as one constant), so the proven bound of
 :mod:`pinstt.tube.float32` covers this code: its MatMul bound ``gamma_{n+1} (|x| |w| + |b|)``
 holds for any summation order of the n products and the bias, with or without FMA; its Mul /
-Add / Sub count one rounding each (an FMA rounds once where two are counted); and Tanh,
-Sigmoid, Exp and Log are the routines of :mod:`pinstt.ccode.mathlib`, rounded once to float,
-within the accuracy the bound assumes.
+Add / Sub count one rounding each (an FMA rounds once where two are counted); Tanh is the
+float32 routine of :mod:`pinstt.ccode.tanh32` and Sigmoid, Exp and Log the double routines of
+:mod:`pinstt.ccode.mathlib` rounded once to float, each proven within the accuracy the bound
+assumes.
 
 Each layer computes its value and its time derivative together, a two-column product
 ``W [h, dh]``: every weight is loaded once for both. The outputs are padded to whole vectors of
@@ -168,7 +169,7 @@ def _activation(kind: str, n: int, indent: str) -> list[str]:
     """C lines turning z[i], dz[i] into h[i], dh[i] exactly as the ONNX graph's nodes do."""
     lines = [f"{indent}for (i = 0; i < {n}; ++i) {{"]
     if kind == "tanh":
-        lines += [f"{indent}    const float a = (float)pinstt_m_tanh_act((double)z[i]);",
+        lines += [f"{indent}    const float a = pinstt_m_tanh32(z[i]);",
                   f"{indent}    const float hh = a * a;",
                   f"{indent}    const float slope = one - hh;",
                   f"{indent}    h[i] = a;",
