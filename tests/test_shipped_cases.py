@@ -6,7 +6,8 @@ A fresh copy of the workflow (workflow/, config/, specs/) with no artifacts runs
 on 2 cores); then each certificate must have its tube part certified and the tracking verdict
 of that table (PROVEN, or not proven for the arm), and ``pinstt verify`` must agree; and
 ``benchmarks/figures.py --check`` recomputes the numbers of every docs figure from these fresh
-tubes and compares them with docs/figures/manifest.json.
+tubes and compares them with docs/figures/manifest.json; and each case's compiled C
+controller drives every covered scenario without leaving its tube.
 """
 
 from __future__ import annotations
@@ -98,3 +99,27 @@ def test_the_docs_figures_match_the_freshly_built_tubes(built: Path) -> None:
                             "--artifacts", str(built / "artifacts")], capture_output=True,
                            text=True, timeout=1800, check=False)
     assert check.returncode == 0, check.stdout[-4000:] + check.stderr[-3000:]
+
+
+@pytest.mark.parametrize("case", shipped_cases())
+def test_compiled_closed_loop_stays_in_its_tube_in_every_scenario(built: Path, case: str) -> None:
+    """The case's C controller (export --controller) drives every covered scenario (simulate
+    --controller c): no tube exit, and its input within the proven bound of Python's."""
+    from pinstt.commands.common import load_case_and_spec
+
+    a = f"artifacts/{case}"
+    done = pinstt(built, "export", "--case", f"specs/{case}.yaml", "--tube", f"{a}/tube.npz",
+                  "--certificate", f"{a}/certificate.json", "--controller", f"{a}/controller")
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    settings, _ = load_case_and_spec(built / "specs" / f"{case}.yaml")
+    for scenario in settings.scenarios:
+        out = f"{a}/sim/c-{scenario}.mcap"
+        run = subprocess.run([sys.executable, "-m", "pinstt.cli", "simulate", "--case",
+                              f"specs/{case}.yaml", "--tube", f"{a}/verified.onnx", "--scenario",
+                              scenario, "--controller", "c", "-o", out, "--quiet"], cwd=built,
+                             capture_output=True, text=True, timeout=1800, check=False)
+        assert run.returncode == 0, (scenario, run.stdout[-3000:] + run.stderr[-3000:])
+        summary = json.loads((built / out).with_suffix(".json").read_text())["summary"]
+        assert summary["tube"]["exits"] == 0, (case, scenario)
+        compiled = summary["compiled_controller"]
+        assert compiled["within_bound"] and compiled["steps"] == summary["steps"] + 1, compiled

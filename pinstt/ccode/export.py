@@ -39,6 +39,22 @@ class ControllerCheck:
     worst_input_ratio: float  # largest |u_c - u_python| over its bound at random states
 
 
+def own_kernels_within_the_model() -> None:
+    """Refuse to export unless every function of the generated code is proven at least as
+    accurate as the float32 bound assumes (then that bound, and the tracking proof's delta built
+    on it, cover the C code)."""
+    from pinstt.ccode.mathlib import C_FUNC_ACCURACY
+    from pinstt.tube.float32 import FUNC_ACCURACY
+
+    for name, (abs_c, rel_c) in C_FUNC_ACCURACY.items():
+        abs_m, rel_m = FUNC_ACCURACY[name]
+        if not (abs_c <= abs_m and rel_c <= rel_m):
+            raise CertificateError(f"the generated code's {name} is proven to (abs {abs_c:.3g}, "
+                                   f"rel {rel_c:.3g}), above the accuracy the float32 bound "
+                                   f"assumes (abs {abs_m:.3g}, rel {rel_m:.3g}); the controller "
+                                   "was not written")
+
+
 def case_controller(case: Any, spec: Any) -> tuple[Any, Any]:
     """(plant, controller) of a case exactly as ``pinstt simulate`` builds them."""
     from pinstt.sim.scenario import make_plant
@@ -105,6 +121,7 @@ def export_c(net: NetParams, folder: Path, controller: Any, plant: Any,
              cells: int) -> ControllerCheck:
     """Write ``folder/controller.{h,c}`` once its float32 tube is proven within tolerance and
     the compiled code passed both checks (CertificateError otherwise; nothing is written)."""
+    own_kernels_within_the_model()
     bound = proven_float32_bound(net, cells, tolerance, "controller")
     provenance = {**provenance, "float32_error_bound": repr(bound.worst)}
     with tempfile.TemporaryDirectory(prefix="pinstt-c-") as tmp:
