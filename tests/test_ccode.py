@@ -291,6 +291,19 @@ def test_edited_controller_is_refused(tmp_path: Path) -> None:
         read_provenance(tmp_path)
 
 
+@pytest.mark.parametrize("name", ["franka", "formation"])
+def test_shipped_code_compiles_warning_free_in_every_build(shipped, tmp_path: Path,
+                                                         name: str) -> None:
+    net, _, controller, _, _, _ = shipped(name)
+    write_sources(tmp_path, net, controller, {**PROVENANCE, "float32_error_bound": "1e-3"})
+    builds = [("-O2",), ("-O2", "-DPINSTT_PLAIN_C")] + ([NATIVE_FLAGS] if _native_ok() else [])
+    for flags in builds:
+        done = subprocess.run([*find_compiler(), "-std=c99", "-pedantic", "-Wall", "-Wextra",
+                               "-Werror", *flags, "-c", str(tmp_path / "controller.c"), "-o",
+                               str(tmp_path / "controller.o")], capture_output=True, text=True)
+        assert done.returncode == 0, (flags, done.stderr[-3000:])
+
+
 def test_generated_code_compiles_warning_free_as_c99_and_cxx(tmp_path: Path) -> None:
     controller = _point_mass("paper", {"kind": "saturated_linear", "gain": 3}, 2, "joint_inner",
                              [1.0, 2.0, 0.5, 0.0])

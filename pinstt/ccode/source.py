@@ -198,7 +198,8 @@ int pinstt_control(double t, const double x[PINSTT_M], const double v[PINSTT_M],
 
 int pinstt_control_many(double t, int n, const double *x, const double *v, double *u)
 {
-    double c[PINSTT_M], dc[PINSTT_M], r, dr, v_ref[PINSTT_M], e_v[PINSTT_P], gamma[PINSTT_P];
+    double c[PINSTT_M] = {0}, dc[PINSTT_M] = {0}, r = 0.0, dr = 0.0;
+    double v_ref[PINSTT_M], e_v[PINSTT_P], gamma[PINSTT_P];
     int k, status = isfinite(t) ? PINSTT_OK : PINSTT_NOT_FINITE;
     if (status == PINSTT_OK) pinstt_tube(t, c, &r, dc, &dr);
     for (k = 0; k < n; ++k) {
@@ -243,8 +244,8 @@ int pinstt_control(double t, const double x[PINSTT_M], const double q[PINSTT_P],
 int pinstt_control_many(double t, int n, const double *x, const double *q, const double *dq,
                         const double *jac, double *tau)
 {
-    double c[PINSTT_M], dc[PINSTT_M], r, dr, v_ref[PINSTT_M], qdot_ref[PINSTT_P];
-    double e_v[PINSTT_P], gamma[PINSTT_P];
+    double c[PINSTT_M] = {0}, dc[PINSTT_M] = {0}, r = 0.0, dr = 0.0;
+    double v_ref[PINSTT_M], qdot_ref[PINSTT_P], e_v[PINSTT_P], gamma[PINSTT_P];
     int k, status = isfinite(t) ? PINSTT_OK : PINSTT_NOT_FINITE;
     if (status == PINSTT_OK) pinstt_tube(t, c, &r, dc, &dr);
     for (k = 0; k < n; ++k) {
