@@ -25,12 +25,16 @@ from pinstt.ccode.export import agreement_ratio, case_controller, load_compiled,
 from pinstt.ccode.loop import CompiledLoop
 from pinstt.ccode.source import check_sources, read_provenance, write_sources
 from pinstt.ccode.source import is_arm as compiled_is_arm
-from pinstt.commands.common import load_case_and_spec
+from pinstt.certify.bounds import evaluate
+from pinstt.certify.export import check_deployed
+from pinstt.certify.float32 import FUNC_ACCURACY, float32_error_bound
+from pinstt.certify.params import NetParams
+from pinstt.certify.psi import make_psi
 from pinstt.control.controller import Funnel, TwoStageController
+from pinstt.control.loop import Measurement, TubeSample
 from pinstt.errors import ArtifactError, CertificateError
 from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.sim.closed_loop import simulate
-from pinstt.control.loop import Measurement, TubeSample
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = ROOT / "specs"

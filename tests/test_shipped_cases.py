@@ -105,7 +105,7 @@ def test_the_docs_figures_match_the_freshly_built_tubes(built: Path) -> None:
 def test_compiled_closed_loop_stays_in_its_tube_in_every_scenario(built: Path, case: str) -> None:
     """The case's C controller (export --controller) drives every covered scenario (simulate
     --controller c): no tube exit, and its input within the proven bound of Python's."""
-    from pinstt.commands.common import load_case_and_spec
+    from pinstt.pipeline.preflight import load_case_and_spec
 
     a = f"artifacts/{case}"
     done = pinstt(built, "export", "--case", f"specs/{case}.yaml", "--tube", f"{a}/tube.npz",
@@ -114,7 +114,7 @@ def test_compiled_closed_loop_stays_in_its_tube_in_every_scenario(built: Path, c
     settings, _ = load_case_and_spec(built / "specs" / f"{case}.yaml")
     for scenario in settings.scenarios:
         out = f"{a}/sim/c-{scenario}.mcap"
-        run = subprocess.run([sys.executable, "-m", "pinstt.cli", "simulate", "--case",
+        run = subprocess.run([sys.executable, "-m", "pinstt.commands.cli", "simulate", "--case",
                               f"specs/{case}.yaml", "--tube", f"{a}/verified.onnx", "--scenario",
                               scenario, "--controller", "c", "-o", out, "--quiet"], cwd=built,
                              capture_output=True, text=True, timeout=1800, check=False)

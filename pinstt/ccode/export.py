@@ -44,7 +44,7 @@ def own_kernels_within_the_model() -> None:
     accurate as the float32 bound assumes (then that bound, and the tracking proof's delta built
     on it, cover the C code)."""
     from pinstt.ccode.mathlib import C_FUNC_ACCURACY
-    from pinstt.tube.float32 import FUNC_ACCURACY
+    from pinstt.certify.float32 import FUNC_ACCURACY
 
     for name, (abs_c, rel_c) in C_FUNC_ACCURACY.items():
         abs_m, rel_m = FUNC_ACCURACY[name]

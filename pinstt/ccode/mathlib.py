@@ -51,7 +51,7 @@ LOG_REL = 1e-13
 ACT_EXP_REL = 5e-10
 SIGMOID_ACT_ABS = 2e-10
 #: (abs, rel) accuracy of each function *after* the rounding to float32, in the form of
-#: :data:`pinstt.tube.float32.FUNC_ACCURACY`: ``|fl32(f_d(z)) - f(z)| <= ABS + REL |f(z)|``
+#: :data:`pinstt.certify.float32.FUNC_ACCURACY`: ``|fl32(f_d(z)) - f(z)| <= ABS + REL |f(z)|``
 #: (``|fl32(y) - y| <= u |y|`` and ``|y| <= |f| + D``); the sigmoid: the larger of its two
 #: routines; tanh: the float32 activation's proven accuracy (pinstt.ccode.tanh32)
 C_FUNC_ACCURACY: dict[str, tuple[float, float]] = {

@@ -10,7 +10,7 @@ sign put back. Each step is float32, branch-free (integer selects), so a compile
 float32 z: it follows the routine operation by operation over a partition of the inputs (for
 each k, cells of the y that can round to that k, finer towards 0), carrying the interval of each
 quantity's exact value and a bound of its computed value's error, as
-:mod:`pinstt.tube.float32` does for the network (its primitives: one rounding ``u |x|`` per
+:mod:`pinstt.certify.float32` does for the network (its primitives: one rounding ``u |x|`` per
 operation, which also covers an FMA that fuses two), plus ``2**-150`` per operation for
 underflow, the Taylor remainder ``e^|r| |r|^9 / 9!``, the constants' own rounding (ln2_lo and
 the coefficients against their exact values) and, for ``|z| > 9``, the clamp
@@ -26,7 +26,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from pinstt.tube.float32 import SAFETY, U, _add, _const, _Q, _round
+from pinstt.certify.float32 import SAFETY, U, _add, _const, _Q, _round
 
 #: float32 underflow: the absolute error of one rounding in the subnormal range
 ETA = 2.0 ** -150
@@ -95,7 +95,7 @@ static inline float pinstt_m_tanh32(float z)
 
 def _exact(value: float, n: int) -> _Q:
     """A float32 constant equal to ``value`` (no rounding), broadcast over n cells; else as
-    :func:`pinstt.tube.float32._const` (its float32 and float64 rounding)."""
+    :func:`pinstt.certify.float32._const` (its float32 and float64 rounding)."""
     if float(np.float32(value)) != value:
         return _const(np.array([value]), n)
     full = np.full((n, 1), value)

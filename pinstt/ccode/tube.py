@@ -1,9 +1,9 @@
-"""The tube network as C: float32, the operations of the graph of :mod:`pinstt.tube.export`.
+"""The tube network as C: float32, the operations of the graph of :mod:`pinstt.certify.export`.
 
 Every float32 operation of the ONNX graph is one float32 operation here, on the same float32
 constants (each float64 weight rounded once, the centre's scale folded into the head, the first
 layer's derivative ``gain W0`` rounded as one constant), so the proven bound of
-:mod:`pinstt.tube.float32` covers this code: its MatMul bound ``gamma_{n+1} (|x| |w| + |b|)``
+:mod:`pinstt.certify.float32` covers this code: its MatMul bound ``gamma_{n+1} (|x| |w| + |b|)``
 holds for any summation order of the n products and the bias, with or without FMA; its Mul /
 Add / Sub count one rounding each (an FMA rounds once where two are counted); Tanh is the
 float32 routine of :mod:`pinstt.ccode.tanh32` and Sigmoid, Exp and Log the double routines of
