@@ -20,20 +20,21 @@ import pytest
 from pinstt.case.robots import robot
 from pinstt.ccode import mathlib
 from pinstt.ccode.agreement import input_difference_bound
-from pinstt.ccode.build import CompiledController, compile_shared, find_compiler
+from pinstt.ccode.build import NATIVE_FLAGS, CompiledController, compile_shared, find_compiler
 from pinstt.ccode.export import agreement_ratio, case_controller, load_compiled, random_states
 from pinstt.ccode.loop import CompiledLoop
 from pinstt.ccode.source import check_sources, read_provenance, write_sources
+from pinstt.ccode.source import is_arm as compiled_is_arm
 from pinstt.certify.bounds import evaluate
 from pinstt.certify.export import check_deployed
 from pinstt.certify.float32 import FUNC_ACCURACY, float32_error_bound
 from pinstt.certify.params import NetParams
 from pinstt.certify.psi import make_psi
 from pinstt.control.controller import Funnel, TwoStageController
+from pinstt.control.loop import Measurement, TubeSample
 from pinstt.errors import ArtifactError, CertificateError
 from pinstt.pipeline.preflight import load_case_and_spec
 from pinstt.sim.closed_loop import simulate
-from pinstt.control.loop import Measurement, TubeSample
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = ROOT / "specs"
@@ -67,10 +68,28 @@ def case_net(name: str, seed: int = 0) -> NetParams:
     return net.params()
 
 
-def compile_for(net: NetParams, controller, folder: Path) -> CompiledController:
-    """Write, compile and load the controller of ``net`` in ``folder``."""
+def compile_for(net: NetParams, controller, folder: Path,
+                flags: tuple[str, ...] = ()) -> CompiledController:
+    """Write, compile (with ``flags`` after the default ones) and load the controller of
+    ``net`` in ``folder``."""
     write_sources(folder, net, controller, {**PROVENANCE, "float32_error_bound": "1e-3"})
-    return load_compiled(folder, folder, controller, net.dim)
+    if not flags:
+        return load_compiled(folder, folder, controller, net.dim)
+    lib = compile_shared(folder, folder, flags)
+    return CompiledController(lib, arm=compiled_is_arm(controller), m=net.dim,
+                              p=int(controller.taubar.shape[0]))
+
+
+def _native_ok() -> bool:
+    """Whether the C compiler builds for this CPU (-march=native)."""
+    done = subprocess.run([*find_compiler(), "-march=native", "-x", "c", "-E", "-"], input="",
+                          capture_output=True, text=True)
+    return done.returncode == 0
+
+
+#: the other builds a user may make: the fast one for the host CPU (vectors, FMA contraction),
+#: and the plain-C blocks a compiler without GNU vector extensions gets
+OTHER_BUILDS = {"native-fma": NATIVE_FLAGS, "plain-c": ("-DPINSTT_PLAIN_C",)}
 
 
 _BUILT: dict[str, tuple] = {}
@@ -131,6 +150,48 @@ def test_compiled_closed_loop_matches_python_at_every_step(shipped, name: str) -
     assert report["steps"] == steps + 1 and report["within_bound"], report
     assert report["max_abs_u_difference"] > 0.0  # the float32 tubes do differ
     assert np.all(np.abs(result.u) <= controller.taubar * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("build", sorted(OTHER_BUILDS))
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_build_within_the_proven_bound(shipped, tmp_path: Path, name: str,
+                                             build: str) -> None:
+    """The fast native build (FMA contraction) and the plain-C one: the same proven bound."""
+    if build == "native-fma" and not _native_ok():
+        pytest.skip("the C compiler cannot build for this CPU (-march=native)")
+    net, plant, controller, _, bound, _ = shipped(name)
+    compiled = compile_for(net, controller, tmp_path, OTHER_BUILDS[build])
+    times = np.concatenate([np.linspace(0.0, net.t_final, 601),
+                            np.random.default_rng(2).uniform(0.0, net.t_final, 200)])
+    observed, _ = check_deployed(net, [times], bound, lambda t: list(compiled.tube_many(t)),
+                                 "compiled tube", "C tube outside the bound")
+    assert 0.0 < observed <= bound.worst
+    assert agreement_ratio(compiled, controller, plant, net, bound.worst, count=60, seed=5) <= 1.0
+
+
+def _net_odd(seed: int = 3) -> NetParams:
+    """A 4-axis tanh network whose widths are no whole vectors (21, 37: padded outputs, a
+    block of five vectors split 4 + 1, the head's inputs not a multiple of its split)."""
+    rng = np.random.default_rng(seed)
+    hidden = ((rng.normal(size=(21, 1)), rng.normal(size=21) * 0.3),
+              (rng.normal(size=(37, 21)) / 4, rng.normal(size=37) * 0.3))
+    return NetParams(4, 9.0, "tanh", hidden, rng.normal(size=(5, 37)) * 0.2,
+                     rng.normal(size=5) * 0.1, np.zeros(4), np.ones(4), 0.2, 0.5)
+
+
+@pytest.mark.parametrize("build", ["default", *sorted(OTHER_BUILDS)])
+def test_widths_that_are_no_whole_vectors(tmp_path: Path, build: str) -> None:
+    if build == "native-fma" and not _native_ok():
+        pytest.skip("the C compiler cannot build for this CPU (-march=native)")
+    controller = _point_mass("feedforward", {"kind": "tanh_cubic", "gain": 5}, 2, "shared", 1.0)
+    net = _net_odd()
+    compiled = compile_for(net, controller, tmp_path, OTHER_BUILDS.get(build, ()))
+    bound = float32_error_bound(net, 256)
+    observed, _ = check_deployed(net, [np.linspace(0, 9, 401)], bound,
+                                 lambda t: list(compiled.tube_many(t)), "compiled tube",
+                                 "outside the bound")
+    assert 0.0 < observed <= bound.worst
+    assert agreement_ratio(compiled, controller, _Plant(), net, bound.worst, count=80) <= 1.0
 
 
 def _point_mass(law: str, psi: dict, groups: int, agent_radius: str, mu) -> TwoStageController:
@@ -220,7 +281,7 @@ def test_edited_controller_is_refused(tmp_path: Path) -> None:
     assert check_sources(tmp_path, net, controller)[0]["case"] == "test"
     source = tmp_path / "controller.c"
     text = source.read_text()
-    first = text.index("pinstt_b0[24] = {") + len("pinstt_b0[24] = {\n    ")
+    first = text.index("pinstt_b0[24] PINSTT_ALIGN = {") + len("pinstt_b0[24] PINSTT_ALIGN = {\n    ")
     literal = text[first:text.index("f,", first)]
     source.write_text(text[:first] + repr(float.fromhex(literal) * 1.001) + text[first + len(literal):])
     with pytest.raises(CertificateError, match="not the controller pinstt generates"):
@@ -232,6 +293,19 @@ def test_edited_controller_is_refused(tmp_path: Path) -> None:
     (tmp_path / "controller.h").write_text("/* nothing */\n")
     with pytest.raises(ArtifactError, match="PINSTT_PROVENANCE"):
         read_provenance(tmp_path)
+
+
+@pytest.mark.parametrize("name", ["franka", "formation"])
+def test_shipped_code_compiles_warning_free_in_every_build(shipped, tmp_path: Path,
+                                                         name: str) -> None:
+    net, _, controller, _, _, _ = shipped(name)
+    write_sources(tmp_path, net, controller, {**PROVENANCE, "float32_error_bound": "1e-3"})
+    builds = [("-O2",), ("-O2", "-DPINSTT_PLAIN_C")] + ([NATIVE_FLAGS] if _native_ok() else [])
+    for flags in builds:
+        done = subprocess.run([*find_compiler(), "-std=c99", "-pedantic", "-Wall", "-Wextra",
+                               "-Werror", *flags, "-c", str(tmp_path / "controller.c"), "-o",
+                               str(tmp_path / "controller.o")], capture_output=True, text=True)
+        assert done.returncode == 0, (flags, done.stderr[-3000:])
 
 
 def test_generated_code_compiles_warning_free_as_c99_and_cxx(tmp_path: Path) -> None:
@@ -271,7 +345,8 @@ MATH_HARNESS = """
 #include <stdint.h>
 #include <string.h>
 %s
-void run(int n, const double *x, double *e, double *t, double *s, double *l)
+void run(int n, const double *x, double *e, double *t, double *s, double *l, double *ea,
+         double *sa)
 {
     int i;
     for (i = 0; i < n; ++i) {
@@ -279,34 +354,96 @@ void run(int n, const double *x, double *e, double *t, double *s, double *l)
         t[i] = pinstt_m_tanh(x[i]);
         s[i] = pinstt_m_sigmoid(x[i]);
         l[i] = pinstt_m_log12(1.0 + fabs(x[i]) / 120.0);
+        ea[i] = pinstt_m_exp_act(x[i]);
+        sa[i] = pinstt_m_sigmoid_act(x[i]);
     }
 }
 """
 
 
-def test_math_routines_within_their_stated_accuracy(tmp_path: Path) -> None:
+@pytest.mark.parametrize("flags", [("-O2", "-ffp-contract=off"), NATIVE_FLAGS])
+def test_math_routines_within_their_stated_accuracy(tmp_path: Path, flags) -> None:
     import ctypes
 
+    if "-march=native" in flags and not _native_ok():
+        pytest.skip("the C compiler cannot build for this CPU (-march=native)")
     (tmp_path / "m.c").write_text(MATH_HARNESS % mathlib.C_SOURCE)
-    subprocess.run([*find_compiler(), "-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared",
+    subprocess.run([*find_compiler(), "-std=c99", *flags, "-fPIC", "-shared",
                     str(tmp_path / "m.c"), "-o", str(tmp_path / "m.so"), "-lm"], check=True)
     lib = ctypes.CDLL(str(tmp_path / "m.so"))
     vec = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-    lib.run.argtypes = [ctypes.c_int, vec, vec, vec, vec, vec]
+    lib.run.argtypes = [ctypes.c_int, vec, vec, vec, vec, vec, vec, vec]
     rng = np.random.default_rng(0)
     x = np.concatenate([np.linspace(-100, 100, 400_001), rng.uniform(-1e-3, 1e-3, 20_000),
                         rng.normal(scale=3.0, size=100_000), [0.0, -0.0, 1e-300, -1e-300]])
-    e, t, s, lg = (np.empty_like(x) for _ in range(4))
-    lib.run(x.size, x, e, t, s, lg)
+    e, t, s, lg, ea, sa = (np.empty_like(x) for _ in range(6))
+    lib.run(x.size, x, e, t, s, lg, ea, sa)
     a = 1.0 + np.abs(x) / 120.0
     # numpy's float64 routines are within a few ulp (1e-16): far below the 1e-13 checked here
     assert np.max(np.abs(e / np.exp(x) - 1.0)) <= mathlib.EXP_REL
     assert np.max(np.abs(t - np.tanh(x))) <= mathlib.TANH_ABS
     assert np.max(np.abs(s - 1.0 / (1.0 + np.exp(-x)))) <= mathlib.SIGMOID_ABS
     assert np.max(np.abs(lg[a > 1.0] / np.log(a[a > 1.0]) - 1.0)) <= mathlib.LOG_REL
+    assert np.max(np.abs(ea / np.exp(x) - 1.0)) <= mathlib.ACT_EXP_REL
+    assert np.max(np.abs(sa - 1.0 / (1.0 + np.exp(-x)))) <= mathlib.SIGMOID_ACT_ABS
+    assert np.max(np.abs(ea / np.exp(x) - 1.0)) > 1e-13  # the shorter polynomial is in use
     for name, (abs_c, rel_c) in mathlib.C_FUNC_ACCURACY.items():  # within what the bound assumes
         abs_o, rel_o = FUNC_ACCURACY[name]
         assert abs_c <= abs_o + 1e-12 * mathlib.U and rel_c <= rel_o
+
+
+TANH32_HARNESS = """
+#include <stdint.h>
+#include <string.h>
+%s
+void run(long n, const float *x, float *y)
+{
+    long i;
+    for (i = 0; i < n; ++i) y[i] = pinstt_m_tanh32(x[i]);
+}
+"""
+
+
+def _float32_range(lo: float, hi: float) -> np.ndarray:
+    """Every float32 in [lo, hi] (0 <= lo <= hi)."""
+    a, b = np.array([lo, hi], dtype=np.float32).view(np.uint32)
+    return np.arange(a, b + 1, dtype=np.uint32).view(np.float32)
+
+
+@pytest.mark.parametrize("flags", [("-O2", "-ffp-contract=off"), NATIVE_FLAGS])
+def test_float32_tanh_within_its_proven_accuracy(tmp_path: Path, flags) -> None:
+    """Every float32 of the ranges where the routine is hardest (k's boundaries, the clamp,
+    tiny and subnormal inputs) and a spread over all of them, both signs: within the proven
+    ABS + REL |tanh|, which the tube's bound assumes (FUNC_ACCURACY)."""
+    import ctypes
+
+    from pinstt.ccode.tanh32 import C_SOURCE, tanh32_accuracy
+
+    if "-march=native" in flags and not _native_ok():
+        pytest.skip("the C compiler cannot build for this CPU (-march=native)")
+    (tmp_path / "t.c").write_text(TANH32_HARNESS % C_SOURCE)
+    subprocess.run([*find_compiler(), "-std=c99", *flags, "-fPIC", "-shared",
+                    str(tmp_path / "t.c"), "-o", str(tmp_path / "t.so")], check=True)
+    lib = ctypes.CDLL(str(tmp_path / "t.so"))
+    vec = np.ctypeslib.ndpointer(dtype=np.float32, flags="C_CONTIGUOUS")
+    lib.run.argtypes = [ctypes.c_long, vec, vec]
+    rng = np.random.default_rng(0)
+    x = np.concatenate([_float32_range(0.17, 0.1767), _float32_range(0.5, 0.53),
+                        _float32_range(8.99, 9.01), _float32_range(0.0, 1e-38)[::97],
+                        _float32_range(2.0 ** -14, 2.0 ** -12),
+                        rng.uniform(0, 12, 1_000_000).astype(np.float32),
+                        (2.0 ** rng.uniform(-130, 7, 300_000)).astype(np.float32),
+                        np.array([0.0, 1e30, 3e38, np.finfo(np.float32).max], np.float32)])
+    x = np.concatenate([x, -x])
+    y = np.empty_like(x)
+    lib.run(x.size, x, y)
+    exact = np.tanh(x.astype(np.float64))  # float64: ~1e-16, far below the float32 units
+    abs_p, rel_p = tanh32_accuracy()
+    assert np.all(np.abs(y - exact) <= abs_p + rel_p * np.abs(exact) + 1e-15 * np.abs(exact))
+    assert np.all(np.signbit(y) == np.signbit(x))
+    assert abs_p <= FUNC_ACCURACY["tanh"][0] and rel_p <= FUNC_ACCURACY["tanh"][1]
+    worst = np.max((np.abs(y - exact) - abs_p) / (np.abs(exact) + 1e-300))
+    assert worst > 0.2 * rel_p  # the proof is not loose beyond a few units
 
 
 @pytest.mark.slow

@@ -57,8 +57,10 @@ def _header(net: NetParams, controller: Any, provenance: dict[str, Any]) -> str:
         " * certified weights and refuses a file that differs). Provenance:",
         comment,
         " *",
-        " * Build: cc -std=c99 -O2 -ffp-contract=off -c controller.c (add -lm when linking: sqrt).",
-        " * Never -ffast-math: the tube's proven float32 error bound assumes IEEE arithmetic.",
+        " * Build: cc -std=c99 -O2 -c controller.c (portable), or for speed on the robot's own CPU",
+        " * cc -std=c99 -O3 -march=native -ffp-contract=fast -c controller.c; add -lm when",
+        " * linking (sqrt). FMA contraction is covered by the proven bound; -ffast-math is not",
+        " * (the bound assumes IEEE arithmetic) and is refused.",
         " */",
         "#ifndef PINSTT_CONTROLLER_H",
         "#define PINSTT_CONTROLLER_H",
@@ -141,9 +143,6 @@ _PRELUDE = """\
 #ifdef __FAST_MATH__
 #error "pinstt controller: compile without -ffast-math (the float32 error bound assumes IEEE arithmetic)"
 #endif
-#if !defined(__GNUC__) || defined(__clang__)
-#pragma STDC FP_CONTRACT OFF
-#endif
 
 static int pinstt_status(double t)
 {
@@ -199,7 +198,8 @@ int pinstt_control(double t, const double x[PINSTT_M], const double v[PINSTT_M],
 
 int pinstt_control_many(double t, int n, const double *x, const double *v, double *u)
 {
-    double c[PINSTT_M], dc[PINSTT_M], r, dr, v_ref[PINSTT_M], e_v[PINSTT_P], gamma[PINSTT_P];
+    double c[PINSTT_M] = {0}, dc[PINSTT_M] = {0}, r = 0.0, dr = 0.0;
+    double v_ref[PINSTT_M], e_v[PINSTT_P], gamma[PINSTT_P];
     int k, status = isfinite(t) ? PINSTT_OK : PINSTT_NOT_FINITE;
     if (status == PINSTT_OK) pinstt_tube(t, c, &r, dc, &dr);
     for (k = 0; k < n; ++k) {
@@ -244,8 +244,8 @@ int pinstt_control(double t, const double x[PINSTT_M], const double q[PINSTT_P],
 int pinstt_control_many(double t, int n, const double *x, const double *q, const double *dq,
                         const double *jac, double *tau)
 {
-    double c[PINSTT_M], dc[PINSTT_M], r, dr, v_ref[PINSTT_M], qdot_ref[PINSTT_P];
-    double e_v[PINSTT_P], gamma[PINSTT_P];
+    double c[PINSTT_M] = {0}, dc[PINSTT_M] = {0}, r = 0.0, dr = 0.0;
+    double v_ref[PINSTT_M], qdot_ref[PINSTT_P], e_v[PINSTT_P], gamma[PINSTT_P];
     int k, status = isfinite(t) ? PINSTT_OK : PINSTT_NOT_FINITE;
     if (status == PINSTT_OK) pinstt_tube(t, c, &r, dc, &dr);
     for (k = 0; k < n; ++k) {
