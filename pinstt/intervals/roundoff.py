@@ -13,6 +13,8 @@ import numpy as np
 EPS = float(np.finfo(np.float64).eps)
 #: unit round-off of float64 and of float32 (half their epsilon)
 U64, U32 = 2.0 ** -53, 2.0 ** -24
+#: added to a radius so that it covers underflow (below float64's smallest normal numbers)
+TINY = 1e-300
 #: Elementwise round-off allowance (absolute, scaled by 1 + |value|) after a nonlinear op.
 PAD = 16.0 * EPS
 #: Outward allowance for tabulated critical values (:mod:`pinstt.intervals.activations`; they

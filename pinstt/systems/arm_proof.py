@@ -67,7 +67,7 @@ def force_bound(system: dict[str, Any]) -> float:
 def sigma_bounds(jm: np.ndarray, jr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per cell: lower bound of sigma_min(J) and upper bound of ||J||_2 (Weyl for singular
     values: |sigma_k(J) - sigma_k(J_c)| <= ||J - J_c||_2 <= ||J_r||_F)."""
-    from pinstt.systems.franka_bounds import spectral_norm_bound
+    from pinstt.intervals.matrix import spectral_norm_bound
 
     sv = np.linalg.svd(jm, compute_uv=False)                # (N, m)
     rad = spectral_norm_bound(jr) + 1e-13 * (1 + sv[:, 0])  # + svd's own error, generously

@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from pinstt.intervals.affine import sin_cos, stack, symbol_range
+from pinstt.intervals.matrix import eig_bounds, inverse_enclosure
 from pinstt.systems import franka_bounds as fb
 from pinstt.systems.arm_proof import PART, ArmRegion, arm_checks, force_bound, payload_range
 from pinstt.systems.two_link import TwoLinkParams, from_config, mass_matrix
@@ -109,34 +111,34 @@ def enclose(p: TwoLinkParams, q_lo: np.ndarray, q_hi: np.ndarray, qd_bar: np.nda
     (noise symbol 7)."""
     l1, l2 = p.lengths
     j1, s1, m2, s2, j2 = p.link_terms()
-    pm = fb.symbol_range(payload_mass[0], payload_mass[1], 7)
+    pm = symbol_range(payload_mass[0], payload_mass[1], 7)
     wide = q_hi[:, 0] - q_lo[:, 0] > 6.0                     # sin_cos needs a half-width <= pi
     lo1 = np.where(wide, -3.0, q_lo[:, 0])
     hi1 = np.where(wide, 3.0, q_hi[:, 0])
-    s1_, c1_ = fb.sin_cos(lo1, hi1, 0)
-    sn2, cs2 = fb.sin_cos(q_lo[:, 1], q_hi[:, 1], 1)
+    s1_, c1_ = sin_cos(lo1, hi1, 0)
+    sn2, cs2 = sin_cos(q_lo[:, 1], q_hi[:, 1], 1)
     m2p, s2p, j2p = pm + m2, pm * l2 + s2, pm * (l2 * l2) + j2
     s2c = s2p * cs2
     m11 = s2c * (2 * l1) + m2p * (l1 * l1) + j2p + (j1 + p.armature[0])
     m12 = s2c * l1 + j2p
     m22 = j2p + p.armature[1]
-    mass = fb.stack([fb.stack([m11, m12]), fb.stack([m12, m22])], axis=-2)
+    mass = stack([stack([m11, m12]), stack([m12, m22])], axis=-2)
     mm, mr = mass.c, mass.rad
-    inv_m, inv_r, rho = fb.inverse_enclosure(mm, mr)
-    lam_lo, lam_hi = fb.eig_bounds(mm, mr, min(p.armature))
+    inv_m, inv_r, rho = inverse_enclosure(mm, mr)
+    lam_lo, lam_hi = eig_bounds(mm, mr, min(p.armature))
     h = (s2p * sn2 * l1).mag
     coriolis = np.stack([h * (2 * qd_bar[0] * qd_bar[1] + qd_bar[1] ** 2), h * qd_bar[0] ** 2],
                         axis=1) * (1 + 1e-12)
     c12 = c1_ * cs2 - s1_ * sn2
     g0 = p.gravity
     g2 = c12 * (g0 * s2)
-    grav = fb.stack([c1_ * (g0 * (s1 + m2 * l1)) + g2, g2])
+    grav = stack([c1_ * (g0 * (s1 + m2 * l1)) + g2, g2])
     pg2 = pm * c12 * (g0 * l2)
-    pay = fb.stack([pm * c1_ * (g0 * l1) + pg2, pg2])
+    pay = stack([pm * c1_ * (g0 * l1) + pg2, pg2])
     crude = payload_mass[1] * g0 * np.array([l1 + l2, l2]) * (1 + 1e-12)  # where q1 is unknown
     pay_c = np.where(wide[:, None], 0.0, pay.c)
     pay_r = np.where(wide[:, None], crude[None, :], pay.rad)
-    jac = fb.stack([fb.stack([sn2 * -l2, sn2 * -l2]), fb.stack([cs2 * l2 + l1, cs2 * l2])],
+    jac = stack([stack([sn2 * -l2, sn2 * -l2]), stack([cs2 * l2 + l1, cs2 * l2])],
                    axis=-2)
     return fb.Enclosures(q_lo, q_hi, qd_bar, (mm, mr), (inv_m, inv_r), rho, (lam_lo, lam_hi),
                          (np.zeros_like(coriolis), coriolis), (grav.c, grav.rad),
