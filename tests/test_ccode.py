@@ -22,6 +22,7 @@ from pinstt.ccode import mathlib
 from pinstt.ccode.agreement import input_difference_bound
 from pinstt.ccode.build import NATIVE_FLAGS, CompiledController, compile_shared, find_compiler
 from pinstt.ccode.export import agreement_ratio, case_controller, load_compiled, random_states
+from pinstt.ccode.law import ARM_TASK_DIMS
 from pinstt.ccode.loop import CompiledLoop
 from pinstt.ccode.source import check_sources, read_provenance, write_sources
 from pinstt.ccode.source import is_arm as compiled_is_arm
@@ -41,10 +42,10 @@ SPECS = ROOT / "specs"
 
 
 def _c_law_covers(name: str) -> bool:
-    """Whether the generated C law covers the case: a point mass, or an arm with a 3-D task
-    space (the planar arm's is refused, tests/test_two_link.py)."""
+    """Whether the generated C law covers the case: a point mass, or an arm with a 2-D or 3-D
+    task space (another task dimension is refused, tests/test_two_link.py)."""
     case, spec = load_case_and_spec(SPECS / f"{name}.yaml")
-    return robot(case.system["model"]).point_mass or spec.layout.dim == 3
+    return robot(case.system["model"]).point_mass or spec.layout.dim in ARM_TASK_DIMS
 
 
 SHIPPED = sorted(p.stem for p in SPECS.glob("*.yaml") if _c_law_covers(p.stem))

@@ -242,13 +242,17 @@ def test_an_unknown_payload_too_heavy_breaks_feas2(tmp_path) -> None:  # noqa: A
     assert max(checks["feas2"].detail["payload_gravity_bound"]) > 10.0
 
 
-def test_the_c_controller_refuses_a_planar_arm() -> None:
-    """The generated C law inverts a 3 x 3 J J^T: a 2-D task space is refused, not miscompiled."""
+def test_the_c_controller_inverts_the_planar_arms_2x2_and_refuses_other_task_dims() -> None:
+    """The generated C law inverts J J^T in closed form for a 2-D task space (2 x 2, no 3 x 3
+    cofactors); a task space that is neither 2-D nor 3-D is refused, not miscompiled."""
+    from pinstt.ccode.law import arm_law
     from pinstt.ccode.source import controller_sources
     from pinstt.errors import ArtifactError
 
     plant = from_config({"model": "two_link", "initial_state": [0.5, 0.3]})
     net = _still_tube((0.5, 0.3), 0.05).params()
-    with pytest.raises(ArtifactError, match="3-D task space"):
-        controller_sources(net, plant.make_controller({}),
-                           {"float32_error_bound": 0.0, "pinstt_version": "0"})
+    _, source = controller_sources(net, plant.make_controller({}),
+                                   {"float32_error_bound": 0.0, "pinstt_version": "0"})
+    assert "double a[2][2], inv[2][2]" in source and "a[2][2] -" not in source
+    with pytest.raises(ArtifactError, match="2-D or 3-D task space; this tube's is 4-D"):
+        arm_law(plant.make_controller({}), 4)

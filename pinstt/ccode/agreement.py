@@ -90,11 +90,11 @@ def input_difference_bound(ctl: Any, tube: TubeSample, c_tube: tuple[np.ndarray,
             dvr = _paper_stage1(x, c_a, c_b, r_a / shrink, r_b / shrink, delta,
                                 delta / shrink, ctl.vbar, lip, k)
         return ctl.taubar * (slope * dvr / gamma + SLACK)
-    from pinstt.systems.franka_control import damped_pinv
+    from pinstt.systems.arm_control import damped_pinv
 
     dvr = _paper_stage1(x, c_a, c_b, r_a, r_b, delta, delta, ctl.vbar, lip, 1)[:, 0]  # (R,)
     jpinv = damped_pinv(np.asarray(meas.extra["jacobian"], dtype=float), ctl.dls_damping)
-    dq_pre = np.linalg.norm(jpinv, axis=2) * dvr[:, None]  # (R, 7)
+    dq_pre = np.linalg.norm(jpinv, axis=2) * dvr[:, None]  # (R, n joints)
     cap = ctl.qdot_r_cap
     dq = 2.0 * cap * np.max(dq_pre / cap, axis=1, keepdims=True)
     return ctl.taubar * (slope * dq / gamma + SLACK)

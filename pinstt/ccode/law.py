@@ -2,9 +2,10 @@
 
 Point-mass cases: :class:`pinstt.control.controller.TwoStageController` (both Stage I laws,
 per-agent blocks, the agent radius mode, the funnel, Psi and the input bound). The arm:
-:class:`pinstt.systems.franka_control.FrankaTubeController`'s task-space Stage I, the damped
-pseudo-inverse with the posture term and the joint-speed cap, and Stage II per joint, with the
-end-effector Jacobian an input. Every setting is a constant of the generated code.
+:class:`pinstt.systems.arm_control.ArmTubeController`'s task-space Stage I (a 2-D or 3-D task
+space, any number of joints), the damped pseudo-inverse with the posture term and the
+joint-speed cap, and Stage II per joint, with the end-effector Jacobian an input. Every setting
+is a constant of the generated code.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 from pinstt.ccode.literals import c_array, c_double
 from pinstt.certify.psi import Psi
 from pinstt.control.controller import TwoStageController
-from pinstt.errors import ConfigError
+from pinstt.errors import ArtifactError, ConfigError
 
 #: Psi kinds the generator writes (those of :mod:`pinstt.certify.psi`)
 PSI_KINDS = ("tanh_cubic", "tanh", "saturated_linear")
@@ -115,9 +116,37 @@ def point_mass_law(ctl: TwoStageController) -> str:
     return "\n".join(lines) + "\n"
 
 
-def arm_law(ctl: Any) -> str:
+#: task-space dimensions whose J J^T + lambda^2 I inverse the generator writes in closed form
+ARM_TASK_DIMS = (2, 3)
+
+
+def _inverse_lines(m: int) -> list[str]:
+    """C lines setting inv (the adjugate) and det of the symmetric m x m matrix a."""
+    if m == 2:
+        return ["    inv[0][0] = a[1][1];",
+                "    inv[0][1] = -a[0][1];",
+                "    inv[1][0] = -a[1][0];",
+                "    inv[1][1] = a[0][0];",
+                "    det = a[0][0] * inv[0][0] + a[0][1] * inv[1][0];"]
+    return ["    inv[0][0] = a[1][1] * a[2][2] - a[1][2] * a[2][1];",
+            "    inv[0][1] = a[0][2] * a[2][1] - a[0][1] * a[2][2];",
+            "    inv[0][2] = a[0][1] * a[1][2] - a[0][2] * a[1][1];",
+            "    inv[1][0] = a[1][2] * a[2][0] - a[1][0] * a[2][2];",
+            "    inv[1][1] = a[0][0] * a[2][2] - a[0][2] * a[2][0];",
+            "    inv[1][2] = a[0][2] * a[1][0] - a[0][0] * a[1][2];",
+            "    inv[2][0] = a[1][0] * a[2][1] - a[1][1] * a[2][0];",
+            "    inv[2][1] = a[0][1] * a[2][0] - a[0][0] * a[2][1];",
+            "    inv[2][2] = a[0][0] * a[1][1] - a[0][1] * a[1][0];",
+            "    det = a[0][0] * inv[0][0] + a[0][1] * inv[1][0] + a[0][2] * inv[2][0];"]
+
+
+def arm_law(ctl: Any, m: int) -> str:
     """C of ``pinstt_law`` for the arm: tau, v_r, qdot_r, e_v, gamma from t, the tube values,
-    the end-effector position x (3), joints q, dq (7) and the Jacobian (3 x 7, row-major)."""
+    the end-effector position x (m, the task dimension: 2 or 3), joints q, dq (n) and the
+    Jacobian (m x n, row-major)."""
+    if m not in ARM_TASK_DIMS:
+        raise ArtifactError(f"the C controller covers arms with a 2-D or 3-D task space; this "
+                            f"tube's is {m}-D (run the Python controller: --controller python)")
     n = ctl.taubar.shape[0]
     lam2 = ctl.dls_damping * ctl.dls_damping
     lines = [psi_source(ctl.psi),
@@ -130,33 +159,25 @@ def arm_law(ctl: Any) -> str:
              "{",
              "    int i, j;",
              "    double ss = 0.0, dist, scale, peak = 0.0;",
-             "    double a[3][3], inv[3][3], det, task[3], y[3], pull[PINSTT_P];",
+             f"    double a[{m}][{m}], inv[{m}][{m}], det, task[{m}], y[{m}], pull[PINSTT_P];",
              "    (void)dc; (void)dr; (void)pull;"]
     lines += _funnel_lines(ctl.funnel.p_v, ctl.funnel.q_v, ctl.funnel.mu_v, n)
     lines += [
-        "    for (i = 0; i < 3; ++i) ss = ss + (x[i] - c[i]) * (x[i] - c[i]);",
+        f"    for (i = 0; i < {m}; ++i) ss = ss + (x[i] - c[i]) * (x[i] - c[i]);",
         "    dist = sqrt(ss);",
         f"    scale = dist > 0.0 ? pinstt_psi(dist / r) * {c_double(ctl.vbar)} / dist : 0.0;",
-        "    for (i = 0; i < 3; ++i) v_ref[i] = -(x[i] - c[i]) * scale;",
-        "    /* J J^T + lambda^2 I and its inverse (symmetric 3 x 3, by cofactors) */",
-        "    for (i = 0; i < 3; ++i) {",
+        f"    for (i = 0; i < {m}; ++i) v_ref[i] = -(x[i] - c[i]) * scale;",
+        f"    /* J J^T + lambda^2 I and its inverse (symmetric {m} x {m}, "
+        f"{'by cofactors' if m == 3 else 'in closed form'}) */",
+        f"    for (i = 0; i < {m}; ++i) {{",
         "        int k;",
-        "        for (k = 0; k < 3; ++k) {",
+        f"        for (k = 0; k < {m}; ++k) {{",
         "            double s = 0.0;",
         f"            for (j = 0; j < {n}; ++j) s = s + jac[i * {n} + j] * jac[k * {n} + j];",
         f"            a[i][k] = i == k ? s + {c_double(lam2)} : s;",
         "        }",
         "    }",
-        "    inv[0][0] = a[1][1] * a[2][2] - a[1][2] * a[2][1];",
-        "    inv[0][1] = a[0][2] * a[2][1] - a[0][1] * a[2][2];",
-        "    inv[0][2] = a[0][1] * a[1][2] - a[0][2] * a[1][1];",
-        "    inv[1][0] = a[1][2] * a[2][0] - a[1][0] * a[2][2];",
-        "    inv[1][1] = a[0][0] * a[2][2] - a[0][2] * a[2][0];",
-        "    inv[1][2] = a[0][2] * a[1][0] - a[0][0] * a[1][2];",
-        "    inv[2][0] = a[1][0] * a[2][1] - a[1][1] * a[2][0];",
-        "    inv[2][1] = a[0][1] * a[2][0] - a[0][0] * a[2][1];",
-        "    inv[2][2] = a[0][0] * a[1][1] - a[0][1] * a[1][0];",
-        "    det = a[0][0] * inv[0][0] + a[0][1] * inv[1][0] + a[0][2] * inv[2][0];",
+        *_inverse_lines(m),
     ]
     if ctl.nullspace_gain > 0.0:
         ns = c_double(ctl.nullspace_speed)
@@ -166,19 +187,19 @@ def arm_law(ctl: Any) -> str:
             f"        const double p = {c_double(ctl.nullspace_gain)} * (pinstt_q_rest[j] - q[j]);",
             f"        pull[j] = p > {ns} ? {ns} : (p < -{ns} ? -{ns} : p);",
             "    }",
-            "    for (i = 0; i < 3; ++i) {",
+            f"    for (i = 0; i < {m}; ++i) {{",
             "        double s = 0.0;",
             f"        for (j = 0; j < {n}; ++j) s = s + jac[i * {n} + j] * pull[j];",
             "        task[i] = v_ref[i] - s;",
             "    }"]
     else:
-        lines += ["    for (i = 0; i < 3; ++i) task[i] = v_ref[i];"]
+        lines += [f"    for (i = 0; i < {m}; ++i) task[i] = v_ref[i];"]
     lines += [
-        "    for (i = 0; i < 3; ++i) y[i] = (inv[i][0] * task[0] + inv[i][1] * task[1] "
-        "+ inv[i][2] * task[2]) / det;",
+        f"    for (i = 0; i < {m}; ++i) y[i] = ("
+        + " + ".join(f"inv[i][{k}] * task[{k}]" for k in range(m)) + ") / det;",
         f"    for (j = 0; j < {n}; ++j) {{",
         f"        double s = {'pull[j]' if ctl.nullspace_gain > 0.0 else '0.0'};",
-        f"        for (i = 0; i < 3; ++i) s = s + jac[i * {n} + j] * y[i];",
+        f"        for (i = 0; i < {m}; ++i) s = s + jac[i * {n} + j] * y[i];",
         "        qdot_ref[j] = s;",
         "        s = (s < 0.0 ? -s : s) / pinstt_cap[j];",
         "        peak = s > peak ? s : peak;",

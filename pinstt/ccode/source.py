@@ -89,7 +89,8 @@ def _header(net: NetParams, controller: Any, provenance: dict[str, Any]) -> str:
         lines += [
             "/* One control step of the arm: joint torques tau (N m, gravity compensation is the",
             " * robot's) from t (s), the end-effector position x (m), joint angles q (rad), joint",
-            " * speeds dq (rad/s) and the end-effector position Jacobian jac (3 x 7, row-major).",
+            f" * speeds dq (rad/s) and the end-effector position Jacobian jac ({m} x {p}, "
+            "row-major).",
             " * |tau_i| <= taubar_i always. Returns PINSTT_OK, PINSTT_OUTSIDE_HORIZON, or",
             " * PINSTT_NOT_FINITE (a non-finite input; tau is then 0). */",
             "int pinstt_control(double t, const double x[PINSTT_M], const double q[PINSTT_P],",
@@ -101,7 +102,8 @@ def _header(net: NetParams, controller: Any, provenance: dict[str, Any]) -> str:
             "                      double tau[PINSTT_P], double v_ref[PINSTT_M],",
             "                      double qdot_ref[PINSTT_P], double e_v[PINSTT_P],",
             "                      double gamma[PINSTT_P]);",
-            "/* n arms at one t (the tube once): x (n x 3), q, dq, tau (n x 7), jac (n x 21). */",
+            f"/* n arms at one t (the tube once): x (n x {m}), q, dq, tau (n x {p}), "
+            f"jac (n x {m * p}). */",
             "int pinstt_control_many(double t, int n, const double *x, const double *q,",
             "                        const double *dq, const double *jac, double *tau);",
             "/* The law alone, from tube values you computed (e.g. with onnxruntime). */",
@@ -270,7 +272,7 @@ int pinstt_control_many(double t, int n, const double *x, const double *q, const
 def controller_sources(net: NetParams, controller: Any,
                        provenance: dict[str, Any]) -> tuple[str, str]:
     """(controller.h, controller.c) for the certified weights ``net`` and ``controller``
-    (a TwoStageController, or the arm's FrankaTubeController)."""
+    (a TwoStageController, or an arm's ArmTubeController)."""
     for key in ("float32_error_bound", "pinstt_version"):
         if key not in provenance:
             raise ValueError(f"provenance lacks {key!r}")
@@ -278,10 +280,7 @@ def controller_sources(net: NetParams, controller: Any,
     if not arm and controller.funnel.dim != net.dim:
         raise ArtifactError(f"the controller has {controller.funnel.dim} axes but the tube "
                             f"{net.dim}")
-    if arm and net.dim != 3:  # arm_law's J J^T inverse is the 3 x 3 one
-        raise ArtifactError(f"the C controller covers arms with a 3-D task space; this tube's "
-                            f"is {net.dim}-D (run the Python controller: --controller python)")
-    law = arm_law(controller) if arm else point_mass_law(controller)
+    law = arm_law(controller, net.dim) if arm else point_mass_law(controller)
     source = "\n".join([_PRELUDE, MATH_SOURCE, tube_source(net), _TUBE_API, law,
                         _ARM_API if arm else _POINT_MASS_API,
                         "const char *pinstt_provenance(void) { return PINSTT_PROVENANCE; }\n"])
