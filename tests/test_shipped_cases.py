@@ -102,11 +102,12 @@ def test_the_docs_figures_match_the_freshly_built_tubes(built: Path) -> None:
     assert check.returncode == 0, check.stdout[-4000:] + check.stderr[-3000:]
 
 
-@pytest.mark.parametrize("case", [c for c in shipped_cases() if c_law_covers(c)])
+@pytest.mark.parametrize("case", shipped_cases())
 def test_compiled_closed_loop_stays_in_its_tube_in_every_scenario(built: Path, case: str) -> None:
     """The case's C controller (export --controller) drives every covered scenario (simulate
     --controller c): no tube exit, and its input within the proven bound of Python's (every
-    shipped case the C law covers: point masses and arms with a 3-D task space)."""
+    shipped case: the C law covers point masses and arms with a 2-D or 3-D task space)."""
+    assert c_law_covers(case), case
     from pinstt.pipeline.preflight import load_case_and_spec
 
     a = f"artifacts/{case}"
