@@ -41,7 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: the paper's online control time per step (Sec. 5; formation from Sec. 7), microseconds
 PAPER_US = {"omnibot": 3.17, "quadrotor": 3.41, "formation": 3.17, "franka": 5.42}
 CASES = ["quadrotor", "omnibot", "formation", "franka", "narrow-passage", "stlcg-1", "stlcg-2",
-         "stlfrag-1", "stlfrag-2"]
+         "stlfrag-1", "stlfrag-2", "two-link"]
 #: consecutive steps per timed block in C (per-step time = block time / BLOCK)
 BLOCK = 32
 
@@ -271,6 +271,7 @@ def record(name: str, net: Any, steps: int) -> dict[str, Any]:
     """A closed loop of ``steps`` steps (the case's plant and Python controller, float64 tube):
     the states, and for the arm the joints and Jacobians."""
     from pinstt.ccode.export import case_controller
+    from pinstt.ccode.source import is_arm
     from pinstt.certify.bounds import evaluate
     from pinstt.pipeline.preflight import load_case_and_spec
     from pinstt.sim.closed_loop import simulate
@@ -281,7 +282,7 @@ def record(name: str, net: Any, steps: int) -> dict[str, Any]:
     steps = min(steps, int(round(net.t_final / dt)))
     jacs: list[np.ndarray] = []
     qs: list[np.ndarray] = []
-    if case.system["model"] == "franka":
+    if is_arm(ctl):
         measure = plant.measure
 
         def logged() -> Any:
